@@ -28,8 +28,8 @@ import mujoco
 import numpy as np
 
 from skel2mjcf import generate
-from skel2mjcf.build import build
-from skel2mjcf.model import load_model
+from skel2mjcf.mjcf import build
+from skel2mjcf.model_source import load_model
 from skel2mjcf.physics_check import falling_drift_check, scene_model
 from skel2mjcf.report import match_report
 from skel2mjcf.write import write_model_folder

@@ -22,7 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
-from skel2mjcf.model import load_model, model_file_candidates, write_model_file
+from skel2mjcf.model import model_file_candidates, write_model_file
+from skel2mjcf.model_source import load_model
 from skel2mjcf.reference import SkelReference
 from skel2mjcf.skeleton import DOF_RANGES
 

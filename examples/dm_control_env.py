@@ -20,10 +20,11 @@ from pathlib import Path
 
 import numpy as np
 
+from skel2mjcf.bundled import demo_walk_path
 from skel2mjcf.dm_control import TASK_NAMES, SkelWalker, make_environment
 from skel2mjcf.motion import read_motion
 
-BUNDLED_WALK = Path(__file__).parent / "motions" / "synthetic_walk.npz"
+BUNDLED_WALK = demo_walk_path()
 
 
 def _arguments() -> argparse.Namespace:

@@ -13,11 +13,12 @@ import argparse
 import json
 from pathlib import Path
 
-from skel2mjcf.build import build
+from skel2mjcf import build
+from skel2mjcf.bundled import demo_walk_path
 from skel2mjcf.motion import read_motion
 from skel2mjcf.tracking import track, tracking_report
 
-CLIP = Path(__file__).parent / "motions" / "synthetic_walk.npz"
+CLIP = demo_walk_path()
 
 
 def main() -> None:

@@ -5,8 +5,10 @@
 ``skel2mjcf.load_model`` reads SKEL model files (or the bundled synthetic stand-in).
 """
 
-from skel2mjcf.build import BuiltModel, build
-from skel2mjcf.model import SkelModel, load_model
+from skel2mjcf.api import build
+from skel2mjcf.mjcf import BuiltModel
+from skel2mjcf.model import SkelModel
+from skel2mjcf.model_source import load_model
 from skel2mjcf.report import MatchReport, match_report
 
 __all__ = ["BuiltModel", "MatchReport", "SkelModel", "build", "load_model", "match_report"]

@@ -23,12 +23,13 @@ from pathlib import Path
 import numpy as np
 
 from skel2mjcf.betas_io import BetasError, load_betas
-from skel2mjcf.build.actuators import ACTUATOR_KINDS
-from skel2mjcf.build.collision import COLLISION_KINDS
-from skel2mjcf.build.inertia import DEFAULT_DENSITY, format_mass_fraction_table
-from skel2mjcf.build.kinematic_tree import ROOTS
 from skel2mjcf.cli_args import add_model_dir_argument
-from skel2mjcf.model import GENDERS, MODEL_DIR_ENV, ModelFileError, SkelModel, load_model
+from skel2mjcf.mjcf.actuators import ACTUATOR_KINDS
+from skel2mjcf.mjcf.collision import COLLISION_KINDS
+from skel2mjcf.mjcf.inertia import DEFAULT_DENSITY, format_mass_fraction_table
+from skel2mjcf.mjcf.kinematic_tree import ROOTS
+from skel2mjcf.model import GENDERS, MODEL_DIR_ENV, ModelFileError, SkelModel
+from skel2mjcf.model_source import load_model
 from skel2mjcf.write import check_name
 
 EXIT_BAD_INPUT = 2
@@ -172,7 +173,7 @@ def prepare_jobs(args: argparse.Namespace) -> tuple[list[Job], SkelModel]:
 
 def run_job(job: Job) -> JobResult:
     """Build, check and write one model (runs in a worker process)."""
-    from skel2mjcf.build import build
+    from skel2mjcf.mjcf import build
     from skel2mjcf.physics_check import falling_drift_check
     from skel2mjcf.report import match_report
     from skel2mjcf.write import model_summary, write_model_folder

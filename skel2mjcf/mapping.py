@@ -25,8 +25,8 @@ import mujoco
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from skel2mjcf.build.couplings import CoupledSlide
-from skel2mjcf.build.kinematic_tree import FREE_JOINT_NAME, SKEL_TO_MUJOCO, hinge_scales
+from skel2mjcf.mjcf.couplings import CoupledSlide
+from skel2mjcf.mjcf.kinematic_tree import FREE_JOINT_NAME, SKEL_TO_MUJOCO, hinge_scales
 from skel2mjcf.reference import pelvis_angles, pelvis_rotation
 from skel2mjcf.skeleton import DOF_NAMES, JOINT_DOFS, JOINT_NAMES, NUM_DOFS
 

@@ -275,7 +275,11 @@ def model_from_dict(raw: Mapping[str, Any], source: str, gender: str) -> SkelMod
 
 
 def model_file_candidates(source: str | os.PathLike | None, gender: str) -> list[Path]:
-    """The paths :func:`load_model` tries, in order (empty: use the synthetic stand-in)."""
+    """The paths :func:`load_model_file` tries, in order (empty: no file was named).
+
+    ``source`` is a ``.pkl`` file or a folder holding ``skel_<gender>.pkl``; ``None`` means
+    the folder named by ``SKEL2MJCF_MODEL_DIR``, when that is set.
+    """
     filename = f"skel_{gender}.pkl"
     if source is not None:
         path = Path(source).expanduser()
@@ -286,25 +290,23 @@ def model_file_candidates(source: str | os.PathLike | None, gender: str) -> list
     return []
 
 
-def load_model(source: str | os.PathLike | None = None, gender: str = "male") -> SkelModel:
-    """Load and validate a SKEL model.
-
-    ``source`` is a ``.pkl`` file, a folder holding ``skel_<gender>.pkl``, or ``None``:
-    then the folder named by the ``SKEL2MJCF_MODEL_DIR`` environment variable, and when
-    that is unset the bundled synthetic stand-in (the project's own body model, not SKEL).
-    """
+def check_gender(gender: str) -> str:
+    """``gender`` if it is one SKEL has, else :class:`ModelFileError`."""
     if gender not in GENDERS:
         raise ModelFileError(f"unknown gender {gender!r}; expected one of {', '.join(GENDERS)}")
-    candidates = model_file_candidates(source, gender)
-    if not candidates:
-        from skel2mjcf.synthetic import synthetic_model_dict
+    return gender
 
-        return model_from_dict(synthetic_model_dict(gender), SYNTHETIC_SOURCE, gender)
+
+def load_model_file(candidates: list[Path], gender: str, hint: str = "") -> SkelModel:
+    """Load and validate the first existing file of ``candidates`` (from
+    :func:`model_file_candidates`); :class:`ModelFileError` naming them all (and ``hint``)
+    if none exists.
+    """
+    check_gender(gender)
     for path in candidates:
         if path.is_file():
             return model_from_dict(safe_load_pickle(path), str(path), gender)
     searched = ", ".join(str(p) for p in candidates)
-    hint = f" (set by {MODEL_DIR_ENV})" if source is None else ""
     raise ModelFileError(f"SKEL model file not found; searched: {searched}{hint}")
 
 

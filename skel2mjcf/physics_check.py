@@ -14,7 +14,7 @@ from dataclasses import asdict, dataclass
 import mujoco
 import numpy as np
 
-from skel2mjcf.build.scene import FLOOR_NAME
+from skel2mjcf.mjcf.scene import FLOOR_NAME
 
 #: The slides must stay within this distance (m) of their exact values.
 DRIFT_TARGET = 1e-3

@@ -18,7 +18,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from skel2mjcf.build.assemble import BONE_GROUP, SKIN_GROUP
+from skel2mjcf.mjcf.assemble import BONE_GROUP, SKIN_GROUP
 
 #: View name -> (azimuth, elevation) of MuJoCo's free camera, degrees.
 VIEWS: dict[str, tuple[float, float]] = {"front": (90.0, -8.0), "side": (0.0, -8.0)}

@@ -77,8 +77,9 @@ def run(args: argparse.Namespace) -> int:
     import sys
 
     from skel2mjcf.betas_io import BetasError, load_betas
-    from skel2mjcf.build import build
-    from skel2mjcf.model import ModelFileError, load_model
+    from skel2mjcf.mjcf import build
+    from skel2mjcf.model import ModelFileError
+    from skel2mjcf.model_source import load_model
     from skel2mjcf.render import RenderUnavailable, render_qpos, save_png, tile
 
     try:

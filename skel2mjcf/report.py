@@ -25,9 +25,9 @@ from dataclasses import asdict, dataclass, field
 import mujoco
 import numpy as np
 
-from skel2mjcf.build.bone_meshes import BLENDED_SKIN_NAME, bone_geom_name
-from skel2mjcf.build.kinematic_tree import SKEL_TO_MUJOCO
-from skel2mjcf.build.skin import BODY_SKIN_NAME, skin_vertices
+from skel2mjcf.mjcf.bone_meshes import BLENDED_SKIN_NAME, bone_geom_name
+from skel2mjcf.mjcf.kinematic_tree import SKEL_TO_MUJOCO
+from skel2mjcf.mjcf.skin import BODY_SKIN_NAME, skin_vertices
 from skel2mjcf.reference import SkelReference
 from skel2mjcf.skeleton import DOF_RANGES, JOINT_NAMES, NUM_DOFS
 
@@ -185,7 +185,7 @@ def _mujoco_world(points: np.ndarray) -> np.ndarray:
 def match_report(
     built, n_poses: int = 100, seed: int = 0, model: mujoco.MjModel | None = None
 ) -> MatchReport:
-    """Compare a :class:`~skel2mjcf.build.BuiltModel` with the reference over random poses.
+    """Compare a :class:`~skel2mjcf.mjcf.BuiltModel` with the reference over random poses.
 
     ``model`` is the compiled model to check, by default ``built.compile()``; pass one
     loaded from the written MJCF file to check the file itself.

@@ -30,8 +30,8 @@ import mujoco
 import numpy as np
 import trimesh
 
-from skel2mjcf.build.inertia import format_mass_fraction_table, mass_fractions_from_masses
-from skel2mjcf.build.scene import scene_xml
+from skel2mjcf.mjcf.inertia import format_mass_fraction_table, mass_fractions_from_masses
+from skel2mjcf.mjcf.scene import scene_xml
 from skel2mjcf.skeleton import JOINT_NAMES
 
 ASSETS_DIR = "assets"

@@ -10,8 +10,8 @@ import functools
 
 import numpy as np
 
-from skel2mjcf.build import BuiltModel, build
-from skel2mjcf.model import load_model
+from skel2mjcf.mjcf import BuiltModel, build
+from skel2mjcf.model_source import load_model
 
 BETA_SET: dict[str, np.ndarray] = {
     "zero": np.zeros(10),

@@ -16,7 +16,8 @@ sys.path.insert(0, str(Path(__file__).parent))
 
 from random_model import random_model_dict
 
-from skel2mjcf.model import SkelModel, load_model, model_from_dict
+from skel2mjcf.model import SkelModel, model_from_dict
+from skel2mjcf.model_source import load_model
 from skel2mjcf.reference import SkelReference
 
 

@@ -4,8 +4,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from skel2mjcf.build import build
-from skel2mjcf.build.actuators import (
+from skel2mjcf.mjcf import build
+from skel2mjcf.mjcf.actuators import (
     POSITION_ERROR_AT_PEAK,
     STRENGTH_TABLE,
     add_actuators,

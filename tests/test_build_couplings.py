@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from built_models import BETA_SET, built, synthetic
 
-from skel2mjcf.build.couplings import coupled_slides, driver_tendon_name, slide_tendon_name
+from skel2mjcf.mjcf.couplings import coupled_slides, driver_tendon_name, slide_tendon_name
 from skel2mjcf.reference import SkelReference, scapula_offset, spine_offset
 from skel2mjcf.report import random_poses
 from skel2mjcf.skeleton import DOF_NAMES, JOINT_DOFS, SCAPULA_JOINTS, SPINE_JOINTS

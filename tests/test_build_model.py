@@ -8,8 +8,9 @@ import pytest
 from built_models import BETA_SET, built, synthetic
 from dm_control import mjcf
 
-from skel2mjcf.build import build
-from skel2mjcf.build.kinematic_tree import SKEL_TO_MUJOCO, offset_body_name
+import skel2mjcf
+from skel2mjcf.mjcf import build
+from skel2mjcf.mjcf.kinematic_tree import SKEL_TO_MUJOCO, offset_body_name
 from skel2mjcf.reference import SkelReference
 from skel2mjcf.skeleton import (
     DOF_NAMES,
@@ -100,7 +101,7 @@ def test_bad_arguments() -> None:
     with pytest.raises(TypeError, match="build"):
         build(np.zeros(10), model=model, colour="red")
     with pytest.raises(ValueError, match="gender"):
-        build(np.zeros(10), gender="female", model=model)
+        skel2mjcf.build(np.zeros(10), gender="female", model=model)
 
 
 def test_beta_changes_the_model() -> None:

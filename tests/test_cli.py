@@ -8,7 +8,7 @@ import pytest
 
 from skel2mjcf import __version__
 from skel2mjcf.cli import SUBCOMMANDS, main
-from skel2mjcf.model import load_model
+from skel2mjcf.model_source import load_model
 
 
 def test_version_and_help(capsys) -> None:

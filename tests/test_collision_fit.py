@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 import trimesh
 
-from skel2mjcf.build import build
-from skel2mjcf.build.collision import (
+from skel2mjcf.mjcf import build
+from skel2mjcf.mjcf.collision import (
     COLLISION_GROUP,
     FLOOR_ONLY,
     FOOT_BOX_JOINTS,

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 from built_models import built
@@ -11,11 +9,12 @@ from dm_control import composer
 from dm_control.locomotion.arenas import corridors as corridor_arenas
 from dm_control.locomotion.tasks import corridors as corridor_tasks
 
+from skel2mjcf.bundled import demo_walk_path
 from skel2mjcf.dm_control import SkelWalker, Track, make_environment
 from skel2mjcf.motion import MotionClip, read_motion
 from skel2mjcf.skeleton import DOF_NAMES
 
-BUNDLED_WALK = Path(__file__).parents[1] / "examples" / "motions" / "synthetic_walk.npz"
+BUNDLED_WALK = demo_walk_path()
 #: Observation shapes every task enables on the walker (43 hinges, 4 end effectors, ...).
 WALKER_SPECS = {
     "walker/joints_pos": (43,),

@@ -9,9 +9,9 @@ from built_models import built
 from dm_control import composer, mjcf
 from dm_control.locomotion.arenas import floors
 
-from skel2mjcf.build.scene import lowest_collision_z
 from skel2mjcf.dm_control import SkelWalker, make_environment
 from skel2mjcf.dm_control.walker import TOUCH_BODIES
+from skel2mjcf.mjcf.scene import lowest_collision_z
 from skel2mjcf.skeleton import DOF_NAMES, DOF_RANGES, JOINT_NAMES
 
 

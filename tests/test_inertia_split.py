@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from skel2mjcf.build.inertia import (
+from skel2mjcf.mjcf.inertia import (
     DE_LEVA_MASS_PERCENT,
     MIN_SEGMENT_MASS,
     inertias_from_mesh,

@@ -8,8 +8,8 @@ import pytest
 from built_models import built
 from scipy.spatial.transform import Rotation
 
-from skel2mjcf.build.kinematic_tree import SKEL_TO_MUJOCO, add_kinematic_tree
 from skel2mjcf.mapping import MappingInputError, PoseMapping
+from skel2mjcf.mjcf.kinematic_tree import SKEL_TO_MUJOCO, add_kinematic_tree
 from skel2mjcf.reference import axis_angle_rotation
 from skel2mjcf.report import random_poses
 from skel2mjcf.skeleton import DOF_JOINT, JOINT_NAMES, NUM_DOFS

@@ -14,11 +14,11 @@ from random_model import random_model_dict
 from skel2mjcf.model import (
     MODEL_DIR_ENV,
     ModelFileError,
-    load_model,
     model_from_dict,
     safe_load_pickle,
     write_model_file,
 )
+from skel2mjcf.model_source import load_model
 
 
 @pytest.fixture(scope="module")

@@ -4,19 +4,19 @@ signed, inside the joint ranges, and with feet that neither slide nor sink."""
 from __future__ import annotations
 
 import functools
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-from skel2mjcf.model import load_model
+from skel2mjcf.bundled import demo_walk_path
+from skel2mjcf.model_source import load_model
 from skel2mjcf.motion import read_skel_motion
 from skel2mjcf.motion.contact import contact_report, foot_vertices, skin_positions
 from skel2mjcf.motion.gait import ANKLE, KNEE, THIGH, WalkSettings, foot_points, generate_walk
 from skel2mjcf.reference import SkelReference
 from skel2mjcf.skeleton import DOF_NAMES, DOF_RANGES, JOINT_NAMES
 
-BUNDLED = Path(__file__).parents[1] / "examples" / "motions" / "synthetic_walk.npz"
+BUNDLED = demo_walk_path()
 DOF = {name: k for k, name in enumerate(DOF_NAMES)}
 JOINT = {name: j for j, name in enumerate(JOINT_NAMES)}
 

@@ -4,14 +4,14 @@ the manifold derivatives of qpos."""
 from __future__ import annotations
 
 import functools
-from pathlib import Path
 
 import mujoco
 import numpy as np
 import pytest
 
-from skel2mjcf.build import build
-from skel2mjcf.build.kinematic_tree import FREE_JOINT_NAME, SKEL_TO_MUJOCO
+from skel2mjcf.bundled import demo_walk_path
+from skel2mjcf.mjcf import build
+from skel2mjcf.mjcf.kinematic_tree import FREE_JOINT_NAME, SKEL_TO_MUJOCO
 from skel2mjcf.motion import read_motion
 from skel2mjcf.motion.clip import MotionClip
 from skel2mjcf.motion.replay import body_positions, load_trajectory, replay, save_trajectory
@@ -103,5 +103,5 @@ def test_qvel_integrates_back(synthetic_male) -> None:
 
 def test_replay_of_bundled_walk(synthetic_male) -> None:
     """The bundled walk replayed on the built stand-in follows the reference to 1e-6 m."""
-    clip = read_motion(Path(__file__).parents[1] / "examples" / "motions" / "synthetic_walk.npz")
+    clip = read_motion(demo_walk_path())
     assert _replay_error(synthetic_male, clip.slice(0, 140)) < 1e-6

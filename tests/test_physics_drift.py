@@ -6,9 +6,9 @@ import mujoco
 import numpy as np
 import pytest
 
-from skel2mjcf.build import build
-from skel2mjcf.build.collision import FOOT_BOX_JOINTS
-from skel2mjcf.build.scene import geom_lowest_z
+from skel2mjcf.mjcf import build
+from skel2mjcf.mjcf.collision import FOOT_BOX_JOINTS
+from skel2mjcf.mjcf.scene import geom_lowest_z
 from skel2mjcf.physics_check import DRIFT_TARGET, falling_drift_check
 from skel2mjcf.skeleton import JOINT_NAMES
 

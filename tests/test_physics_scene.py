@@ -4,8 +4,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from skel2mjcf.build import build
-from skel2mjcf.build.scene import TIMESTEP, lowest_collision_z, scene_xml
+from skel2mjcf.mjcf import build
+from skel2mjcf.mjcf.scene import TIMESTEP, lowest_collision_z, scene_xml
 
 
 @pytest.fixture(scope="module")

@@ -13,7 +13,8 @@ import numpy as np
 import pytest
 from pose_layouts import to_body_models_pose
 
-from skel2mjcf.model import MODEL_DIR_ENV, load_model
+from skel2mjcf.model import MODEL_DIR_ENV
+from skel2mjcf.model_source import load_model
 from skel2mjcf.reference import SkelReference
 from skel2mjcf.skeleton import DOF_RANGES
 

@@ -13,7 +13,8 @@ import pytest
 from pose_layouts import to_body_models_pose
 from random_model import random_model_dict
 
-from skel2mjcf.model import load_model, write_model_file
+from skel2mjcf.model import write_model_file
+from skel2mjcf.model_source import load_model
 from skel2mjcf.reference import SkelReference
 from skel2mjcf.skeleton import DOF_RANGES
 

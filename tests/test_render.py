@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from skel2mjcf.build import build
+from skel2mjcf import build
 from skel2mjcf.cli import main
 from skel2mjcf.render import BACKGROUND_GREY, RenderUnavailable, render_qpos, save_png
 

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from built_models import BETA_SET, built
 
-from skel2mjcf.build.kinematic_tree import SKEL_TO_MUJOCO
-from skel2mjcf.build.skin import skin_vertices
+from skel2mjcf.mjcf.kinematic_tree import SKEL_TO_MUJOCO
+from skel2mjcf.mjcf.skin import skin_vertices
 from skel2mjcf.reference import SkelReference
 from skel2mjcf.report import TARGETS, match_report
 

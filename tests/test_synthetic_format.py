@@ -7,7 +7,8 @@ import pytest
 import scipy.sparse
 import trimesh
 
-from skel2mjcf.model import REQUIRED_KEYS, SPARSE_KEYS, load_model, model_from_dict
+from skel2mjcf.model import REQUIRED_KEYS, SPARSE_KEYS, model_from_dict
+from skel2mjcf.model_source import load_model
 from skel2mjcf.reference import SkelReference
 from skel2mjcf.skeleton import DOF_NAMES, DOF_RANGES, JOINT_NAMES, PARENTS
 from skel2mjcf.synthetic import synthetic_model_dict, write_synthetic_files

@@ -82,7 +82,7 @@ def test_layout_reads_the_generated_model() -> None:
     assert np.all(layout.gear > 0)
     assert layout.mass == pytest.approx(float(model.body_subtreemass[1]))
     with pytest.raises(ValueError, match="motor"):
-        from skel2mjcf.build import build
+        from skel2mjcf.mjcf import build
 
         servo = build(body.betas, model=body.model, skin=False, bones=False,
                       actuators="position")  # fmt: skip

@@ -7,8 +7,8 @@ import functools
 import numpy as np
 from tracking_fixtures import walk, walk_body
 
-from skel2mjcf.build.kinematic_tree import SKEL_TO_MUJOCO
-from skel2mjcf.build.scene import lowest_collision_z
+from skel2mjcf.mjcf.kinematic_tree import SKEL_TO_MUJOCO
+from skel2mjcf.mjcf.scene import lowest_collision_z
 from skel2mjcf.reference import SkelReference
 from skel2mjcf.tracking.reference import reference_motion, smooth_envelope
 from skel2mjcf.tracking.tracker import scene_model

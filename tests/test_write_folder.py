@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from skel2mjcf import write as write_mod
-from skel2mjcf.build import build
+from skel2mjcf.mjcf import build
 from skel2mjcf.write import ModelFolderExistsError, check_name, write_model_folder
 
 

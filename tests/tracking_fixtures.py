@@ -3,15 +3,15 @@
 from __future__ import annotations
 
 import functools
-from pathlib import Path
 
 import numpy as np
 
-from skel2mjcf.build import BuiltModel, build
-from skel2mjcf.model import load_model
+from skel2mjcf.bundled import demo_walk_path
+from skel2mjcf.mjcf import BuiltModel, build
+from skel2mjcf.model_source import load_model
 from skel2mjcf.motion import MotionClip, read_motion
 
-WALK = Path(__file__).resolve().parents[1] / "examples" / "motions" / "synthetic_walk.npz"
+WALK = demo_walk_path()
 
 
 @functools.cache

@@ -24,9 +24,10 @@ import mujoco
 import numpy as np
 from dm_control import mjcf
 
-from skel2mjcf.build import BuiltModel, build
 from skel2mjcf.mapping import PoseMapping
-from skel2mjcf.model import SkelModel, load_model
+from skel2mjcf.mjcf import BuiltModel, build
+from skel2mjcf.model import SkelModel
+from skel2mjcf.model_source import load_model
 from skel2mjcf.skeleton import JOINT_NAMES
 
 SCENE_FILE = "scene.xml"
@@ -75,7 +76,7 @@ def _check_free_root(model: mujoco.MjModel, where: str) -> None:
 
 
 def source_from_built(built: BuiltModel) -> BodySource:
-    """The body of a :class:`~skel2mjcf.build.BuiltModel` (must have ``root='free'``)."""
+    """The body of a :class:`~skel2mjcf.mjcf.BuiltModel` (must have ``root='free'``)."""
     model = built.compile()
     _check_free_root(model, "built model")
     return BodySource(model, np.asarray(built.betas), built.gender, lambda: built.mapping,
@@ -97,9 +98,8 @@ def source_from_options(
     if root != "free":
         raise ValueError(f"root={root!r}: a walker needs root='free' (dm_control adds the "
                          "free joint when the walker is attached to an arena)")  # fmt: skip
-    body_model = load_model(model_dir, gender) if model_dir is not None else None
     betas = np.zeros(10) if betas is None else betas
-    built = build(betas, gender=None if body_model else gender, model=body_model, **build_options)
+    built = build(betas, load_model(model_dir, gender), **build_options)
     return source_from_built(built)
 
 

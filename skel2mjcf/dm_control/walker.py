@@ -38,15 +38,15 @@ from dm_control.locomotion.walkers import base, legacy_base
 from dm_control.mujoco import wrapper as mj_wrapper
 from scipy.spatial.transform import Rotation
 
-from skel2mjcf.build.assemble import BONE_GROUP, HINGE_CLASS, SKIN_GROUP, stand_poses
-from skel2mjcf.build.kinematic_tree import FREE_JOINT_NAME
-from skel2mjcf.build.scene import lowest_collision_z
 from skel2mjcf.dm_control.source import (
     BodySource,
     source_from_built,
     source_from_folder,
     source_from_options,
 )
+from skel2mjcf.mjcf.assemble import BONE_GROUP, HINGE_CLASS, SKIN_GROUP, stand_poses
+from skel2mjcf.mjcf.kinematic_tree import FREE_JOINT_NAME
+from skel2mjcf.mjcf.scene import lowest_collision_z
 from skel2mjcf.skeleton import DOF_NAMES, JOINT_DOFS, JOINT_NAMES
 
 ROOT_BODY = "pelvis"

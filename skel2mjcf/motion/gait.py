@@ -47,7 +47,7 @@ Three corrections make the angles consistent with this body standing on the floo
 
 The root translation is solved so that the feet neither sink nor slide: per frame, the
 lowest point of both feet (skin vertices and the corners of the foot's collision boxes,
-:mod:`skel2mjcf.build.collision`, which a simulation stands on) is put on the floor
+:mod:`skel2mjcf.mjcf.collision`, which a simulation stands on) is put on the floor
 (y = 0), and the horizontal translation moves opposite to the material under each foot's
 contact patch (a soft-min of its lowest points), weighted by how close each foot is to
 the floor (a foot on the floor anchors fully, one ``CONTACT_BAND`` up not at all; blended
@@ -55,7 +55,7 @@ in between), so the stance foot rolls without slipping. The skin, rounder than t
 then floats up to ~1 cm above the floor at push-off. On the stand-in the heel lands ~6 %
 of the stride after Winter's heel contact (its legs and feet are not the recorded
 subject's); the contact events come from the geometry, not from the table.
-``python -m skel2mjcf.motion.gait --out examples/motions/synthetic_walk.npz`` regenerates
+``python -m skel2mjcf.motion.gait --out skel2mjcf/data/motions/synthetic_walk.npz`` regenerates
 the bundled clip on the synthetic stand-in (β = 0, male).
 """
 
@@ -69,7 +69,8 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import least_squares
 
-from skel2mjcf.model import SkelModel, load_model
+from skel2mjcf.model import SkelModel
+from skel2mjcf.model_source import load_model
 from skel2mjcf.motion.clip import MotionClip
 from skel2mjcf.motion.contact import FOOT_JOINTS, contact_report, foot_vertices
 from skel2mjcf.reference import SkelReference
@@ -341,11 +342,11 @@ def _contact_patch_motion(feet: np.ndarray, sigma: float = 0.003) -> np.ndarray:
 
 def foot_box_corners(reference: SkelReference, out) -> dict[str, np.ndarray]:
     """Posed corners (N, 8·boxes, 3) of each foot's collision boxes (the ``calcn``/``toes``
-    boxes of :mod:`skel2mjcf.build.collision`, fitted at β = 0), SKEL world without root
+    boxes of :mod:`skel2mjcf.mjcf.collision`, fitted at β = 0), SKEL world without root
     translation, for the forward output ``out``: what the simulated foot stands on."""
     from scipy.spatial.transform import Rotation
 
-    from skel2mjcf.build.collision import collision_geoms
+    from skel2mjcf.mjcf.collision import collision_geoms
 
     signs = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float)
     corners: dict[str, list[np.ndarray]] = {"r": [], "l": []}

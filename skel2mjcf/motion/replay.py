@@ -72,7 +72,7 @@ def differentiate(
 
 
 def replay(clip: MotionClip, built: _Built, model: mujoco.MjModel | None = None) -> Trajectory:
-    """``clip`` on ``built`` (from :func:`skel2mjcf.build.build`) as a :class:`Trajectory`.
+    """``clip`` on ``built`` (from :func:`skel2mjcf.mjcf.build`) as a :class:`Trajectory`.
 
     ``model`` is ``built.compile()`` unless given (pass it to avoid recompiling). A clip
     whose shape differs from the built body's is replayed anyway, with a warning (the

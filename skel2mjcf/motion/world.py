@@ -11,7 +11,7 @@ exactly a change of the pelvis angles and of ``trans``:
 * ``trans' = W·(J0 + trans) - J0``.
 
 Both need the model's pelvis axes and rest pelvis joint, which is why this conversion
-takes a model (the default is :func:`skel2mjcf.model.load_model`'s, i.e. the user's SKEL
+takes a model (the default is :func:`skel2mjcf.model_source.load_model`'s, i.e. the user's SKEL
 files when ``SKEL2MJCF_MODEL_DIR`` is set, else the synthetic stand-in). Every other DOF
 is relative to its parent and does not change.
 """
@@ -20,7 +20,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from skel2mjcf.model import SkelModel, load_model
+from skel2mjcf.model import SkelModel
+from skel2mjcf.model_source import load_model
 from skel2mjcf.motion.clip import MotionClip
 from skel2mjcf.motion.resample import unwrap_pelvis
 from skel2mjcf.reference import SkelReference, pelvis_angles, pelvis_rotation

@@ -5,7 +5,7 @@ Build-time only (optional dependencies scikit-image and fast-simplification, the
 decimation below 6890 vertices, then edge splits (longest edge first, new vertex on the
 implicit surface) to exactly 6890 vertices, tangential relaxation, Delaunay edge flips,
 repair of any folded or self-intersecting face, and the vertices of SKEL_MATH.md 4.9 moved
-to their ids. The result is committed as ``models/synthetic/skin_<gender>.npz`` so that
+to their ids. The result is committed as ``skel2mjcf/data/synthetic/skin_<gender>.npz`` so that
 loading the model needs numpy only.
 """
 

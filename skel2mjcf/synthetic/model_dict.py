@@ -1,6 +1,6 @@
 """Assemble the synthetic stand-in into the official model-file dict (SKEL_MATH.md 1).
 
-The meshed skin (``models/synthetic/skin_<gender>.npz``, made by :mod:`.meshing`) is the
+The meshed skin (``skel2mjcf/data/synthetic/skin_<gender>.npz``, made by :mod:`.meshing`) is the
 only stored data; everything else is computed here with numpy/scipy from the recipe:
 shape directions, the NNLS joint regressor, skinning weights, joint frames and bones.
 """
@@ -9,33 +9,23 @@ from __future__ import annotations
 
 import copy
 import functools
-from pathlib import Path
 
 import numpy as np
 import scipy.sparse
 
-from skel2mjcf.model import GENDERS, SUPPORTED_VERSION
+from skel2mjcf.bundled import synthetic_skin_path
+from skel2mjcf.model import GENDERS, SUPPORTED_VERSION, ModelFileError
 from skel2mjcf.skeleton import DOF_NAMES, JOINT_NAMES, NUM_JOINTS, PARENTS
 from skel2mjcf.synthetic import bones, frames, recipe, regressor, shape, weights
-
-#: Where the committed skin meshes live (repository ``models/synthetic``).
-DATA_DIR = Path(__file__).resolve().parents[2] / "models" / "synthetic"
-
-
-def skin_mesh_path(gender: str) -> Path:
-    """The committed skin mesh of ``gender``: ``models/synthetic/skin_<gender>.npz``."""
-    return DATA_DIR / f"skin_{gender}.npz"
 
 
 def load_skin_mesh(gender: str) -> tuple[np.ndarray, np.ndarray]:
     """The stand-in's skin (6890, 3) float64 and faces (13776, 3) int64 for ``gender``."""
-    path = skin_mesh_path(gender)
+    path = synthetic_skin_path(gender)
     if not path.is_file():
-        raise FileNotFoundError(
-            f"{path}: synthetic stand-in skin mesh missing; install skel2mjcf from its "
-            "repository with `pip install -e .` (the mesh lives in models/synthetic/), or "
-            "rebuild it with `python -m skel2mjcf.synthetic.rebuild` (needs the "
-            "build-synthetic extra)"
+        raise ModelFileError(
+            f"{path}: the synthetic stand-in's skin mesh is missing from the installed "
+            "package; reinstall skel2mjcf"
         )
     with np.load(path) as data:
         return data["vertices"].astype(np.float64), data["faces"].astype(np.int64)

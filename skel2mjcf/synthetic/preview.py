@@ -52,7 +52,7 @@ def render_preview(
         import matplotlib.pyplot as plt
     except ImportError as exc:
         raise ImportError("render_preview needs matplotlib: pip install skel2mjcf[plot]") from exc
-    from skel2mjcf.model import load_model
+    from skel2mjcf.model_source import load_model
     from skel2mjcf.reference import SkelReference
 
     columns = [("β = 0", (0.0,) * 10, "front"), ("β = 0", (0.0,) * 10, "side")]

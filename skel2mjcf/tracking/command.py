@@ -24,12 +24,14 @@ from pathlib import Path
 import numpy as np
 
 from skel2mjcf.betas_io import BetasError, load_betas
+from skel2mjcf.bundled import demo_walk_path
 from skel2mjcf.cli_args import add_model_dir_argument
-from skel2mjcf.model import GENDERS, ModelFileError, load_model
+from skel2mjcf.model import GENDERS, ModelFileError
+from skel2mjcf.model_source import load_model
 from skel2mjcf.motion import MotionFileError, read_motion
 from skel2mjcf.tracking.controller import Gains
 
-DEMO_CLIP = Path(__file__).resolve().parents[2] / "examples" / "motions" / "synthetic_walk.npz"
+DEMO_CLIP = demo_walk_path()
 MODES = {True: "residual", False: "no_residual"}
 EXIT_BAD_INPUT = 2
 
@@ -144,7 +146,7 @@ def make_jobs(args: argparse.Namespace) -> list[Job]:
 @lru_cache(maxsize=4)
 def _built(betas: tuple[float, ...], gender: str, model_dir: str | None,
            strength: float | None, visuals: bool):  # fmt: skip
-    from skel2mjcf.build import build
+    from skel2mjcf.mjcf import build
 
     model = load_model(model_dir, gender)
     return build(np.array(betas), model=model, strength=strength, skin=visuals, bones=visuals)

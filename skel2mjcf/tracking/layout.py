@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from skel2mjcf.build.kinematic_tree import FREE_JOINT_NAME
+from skel2mjcf.mjcf.kinematic_tree import FREE_JOINT_NAME
 from skel2mjcf.skeleton import JOINT_NAMES
 
 

@@ -28,7 +28,7 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 from scipy.ndimage import gaussian_filter1d, maximum_filter1d
 
-from skel2mjcf.build.scene import geom_lowest_z, lowest_collision_z
+from skel2mjcf.mjcf.scene import geom_lowest_z, lowest_collision_z
 from skel2mjcf.motion import replay
 from skel2mjcf.motion.clip import MotionClip
 from skel2mjcf.motion.resample import unwrap_pelvis

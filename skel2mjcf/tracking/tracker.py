@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from skel2mjcf.build.scene import FLOOR_NAME
+from skel2mjcf.mjcf.scene import FLOOR_NAME
 from skel2mjcf.motion.clip import MotionClip
 from skel2mjcf.skeleton import JOINT_NAMES
 from skel2mjcf.tracking.controller import CONTACT_HEIGHT, Gains, TrackingController
@@ -162,7 +162,7 @@ def track(
     root_smoothing: float = 0.0,
     balance: bool | None = None,
 ) -> TrackingResult:
-    """Track ``clip`` with ``built`` (a :class:`skel2mjcf.build.BuiltModel`, free root,
+    """Track ``clip`` with ``built`` (a :class:`skel2mjcf.mjcf.BuiltModel`, free root,
     motor actuators) on a floor; ``residual`` applies the residual root wrench;
     ``duration`` (s) tracks only the clip's beginning; ``toe_contact`` lets the toe boxes
     touch the floor (see :func:`scene_model`); ``root_smoothing`` (s) low-passes the

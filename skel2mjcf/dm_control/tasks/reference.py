@@ -15,9 +15,9 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from skel2mjcf.build.kinematic_tree import FREE_JOINT_NAME
-from skel2mjcf.build.scene import lowest_collision_z
 from skel2mjcf.dm_control.walker import SkelWalker
+from skel2mjcf.mjcf.kinematic_tree import FREE_JOINT_NAME
+from skel2mjcf.mjcf.scene import lowest_collision_z
 from skel2mjcf.motion import MotionClip
 from skel2mjcf.motion.replay import differentiate
 

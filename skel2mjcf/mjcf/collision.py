@@ -219,7 +219,7 @@ def add_collision_geoms(
 
     ``rest_joints`` (24, 3) are the rest joint centres J_i; body i's frame has SKEL world
     axes and origin J_i, so a rest-frame point p sits at p - J_i. Geoms get zero density
-    (the inertia comes from :mod:`skel2mjcf.build.inertia`), group 3 and the contact bits
+    (the inertia comes from :mod:`skel2mjcf.mjcf.inertia`), group 3 and the contact bits
     described in the module docstring.
     """
     contype, conaffinity = SELF_COLLIDING if self_collision else FLOOR_ONLY

@@ -16,21 +16,21 @@ from typing import TYPE_CHECKING
 import mujoco
 import numpy as np
 
-from skel2mjcf.build.actuators import ACTUATOR_KINDS, add_actuators
-from skel2mjcf.build.bone_meshes import BoneSplit, add_bone_meshes, split_bones
-from skel2mjcf.build.collision import (
+from skel2mjcf.mapping import PoseMapping
+from skel2mjcf.mjcf.actuators import ACTUATOR_KINDS, add_actuators
+from skel2mjcf.mjcf.bone_meshes import BoneSplit, add_bone_meshes, split_bones
+from skel2mjcf.mjcf.collision import (
     COLLISION_KINDS,
     add_collision_geoms,
     add_self_collision_excludes,
     collision_geoms,
 )
-from skel2mjcf.build.couplings import CouplingFit, add_couplings, coupled_slides
-from skel2mjcf.build.inertia import DEFAULT_DENSITY, SegmentInertia, segment_inertias
-from skel2mjcf.build.kinematic_tree import ROOTS, KinematicTree, add_kinematic_tree
-from skel2mjcf.build.scene import add_keyframes, configure_options
-from skel2mjcf.build.skin import BODY_SKIN_NAME, add_lbs_skin
-from skel2mjcf.mapping import PoseMapping
-from skel2mjcf.model import GENDERS, SkelModel, load_model
+from skel2mjcf.mjcf.couplings import CouplingFit, add_couplings, coupled_slides
+from skel2mjcf.mjcf.inertia import DEFAULT_DENSITY, SegmentInertia, segment_inertias
+from skel2mjcf.mjcf.kinematic_tree import ROOTS, KinematicTree, add_kinematic_tree
+from skel2mjcf.mjcf.scene import add_keyframes, configure_options
+from skel2mjcf.mjcf.skin import BODY_SKIN_NAME, add_lbs_skin
+from skel2mjcf.model import SkelModel
 from skel2mjcf.reference import SkelReference
 from skel2mjcf.skeleton import DOF_NAMES, DOF_RANGES, NUM_BETAS
 
@@ -207,33 +207,16 @@ def _check_betas(betas: np.ndarray) -> np.ndarray:
     return array
 
 
-def _resolve_model(gender: str | None, model: SkelModel | None) -> SkelModel:
-    if model is None:
-        gender = gender or "male"
-        if gender not in GENDERS:
-            raise ValueError(f"gender={gender!r}: expected one of {', '.join(GENDERS)}")
-        return load_model(None, gender)
-    if gender is not None and gender != model.gender:
-        raise ValueError(f"gender={gender!r} but the given model is {model.gender!r}")
-    return model
-
-
 def stand_poses() -> np.ndarray:
     """A SKEL pose (46,) inside every joint range: the rest pose clipped to the ranges."""
     return np.clip(np.zeros(len(DOF_NAMES)), DOF_RANGES[:, 0], DOF_RANGES[:, 1])
 
 
-def build(
-    betas: np.ndarray,
-    gender: str | None = None,
-    model: SkelModel | None = None,
-    **options: object,
-) -> BuiltModel:
-    """Build the MuJoCo model of the SKEL body with shape ``betas`` (10,).
+def build(betas: np.ndarray, model: SkelModel, **options: object) -> BuiltModel:
+    """Build the MuJoCo model of the SKEL body ``model`` with shape ``betas`` (10,).
 
-    ``gender`` picks the model file ('male' unless ``model`` is given; then it must match
-    ``model.gender``); ``model`` a loaded :class:`SkelModel` (default: ``load_model``, the
-    synthetic stand-in unless ``SKEL2MJCF_MODEL_DIR`` is set). Options (:class:`BuildOptions`):
+    ``model`` is a loaded :class:`SkelModel` (the builder reads no files; see
+    :func:`skel2mjcf.build` for the convenience that picks one). Options (:class:`BuildOptions`):
     ``root`` 'free' | 'fixed'; ``skin``, ``bones`` (bool); ``collision`` 'capsules' | 'hulls'
     | 'bones' | None; ``self_collision``; ``actuators`` 'motor' | 'position' | 'none';
     ``strength`` (scale of the torque table); ``density`` (kg/m³), ``mass`` (total, kg);
@@ -244,7 +227,6 @@ def build(
     except TypeError as exc:
         raise TypeError(f"build(): {exc}") from exc
     betas = _check_betas(betas)
-    model = _resolve_model(gender, model)
     ref = SkelReference(model)
     joints = ref.rest_joints(betas)[0]
     dof_axes = ref.dof_axes(betas)[0]

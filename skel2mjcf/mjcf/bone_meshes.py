@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from skel2mjcf.build.skin import add_lbs_skin
+from skel2mjcf.mjcf.skin import add_lbs_skin
 from skel2mjcf.skeleton import JOINT_NAMES
 
 #: Name of the skin carrying the bone groups with blended weights.

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from skel2mjcf.build.kinematic_tree import KinematicTree, offset_body_name
+from skel2mjcf.mjcf.kinematic_tree import KinematicTree, offset_body_name
 from skel2mjcf.reference import scapula_offset, spine_offset
 from skel2mjcf.skeleton import (
     DOF_NAMES,

@@ -13,7 +13,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from skel2mjcf.build.kinematic_tree import SKEL_TO_MUJOCO, SKEL_TO_MUJOCO_QUAT
+from skel2mjcf.mjcf.kinematic_tree import SKEL_TO_MUJOCO, SKEL_TO_MUJOCO_QUAT
 from skel2mjcf.skeleton import JOINT_NAMES
 
 #: Name of the body's skin (the shaped SKEL skin, bound with ``skin_weights``).
