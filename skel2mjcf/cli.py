@@ -16,6 +16,10 @@ from skel2mjcf import __version__
 
 #: Subcommand name -> (module, one-line help).
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
+    "export": (
+        "skel2mjcf.export_command",
+        "one mesh file per frame of a motion: SKEL's skin posed through MuJoCo",
+    ),
     "render": ("skel2mjcf.render_command", "PNG pictures of a generated body in given poses"),
     "track": (
         "skel2mjcf.tracking.command",

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from skel2mjcf.model import NUM_SKIN_VERTS, SkelModel
+from skel2mjcf.model import NUM_POSE_FEATURES, NUM_SKIN_VERTS, SkelModel
 from skel2mjcf.skeleton import (
     DOF_AXIS_LOCAL,
     DOF_JOINT,
@@ -33,8 +33,12 @@ from skel2mjcf.skeleton import (
 _EPS_ALIGN = 2.220446e-16
 _SPINE_SMALL_ANGLE = 1e-5
 _PELVIS_NEWTON_STEPS = 3
-#: Bytes one blending chunk may use for its per-vertex transforms (bounds peak memory).
-_BLEND_CHUNK_BYTES = 48 * 2**20
+#: Bytes one blending chunk may use for its per-vertex transforms: small enough to stay in
+#: cache (about 12 frames of a 6890-vertex skin), large enough for efficient BLAS products.
+_BLEND_CHUNK_BYTES = 8 * 2**20
+#: Bytes of rest-pose skins ``v_pd`` made by one product with the shape / corrective basis
+#: (about 150 frames): large groups read the basis rarely, and bound peak memory.
+_REST_GROUP_BYTES = 24 * 2**20
 
 # Bone-scale overrides measured on the skin (SKEL_MATH.md 4.9):
 # (joint, bone axis, world axis, vertex 1, vertex 2).
@@ -271,33 +275,47 @@ def _homogeneous(rot: np.ndarray, trans: np.ndarray) -> np.ndarray:
     return np.concatenate([rot, trans[..., None]], axis=-1)
 
 
+def _blend_chunk(
+    weights_t: np.ndarray, transforms: np.ndarray, points: np.ndarray, out: np.ndarray
+) -> None:
+    """LBS of one small chunk of frames into ``out`` (b, 3, V), coordinate-major.
+
+    ``weights_t`` (J, V), ``transforms`` (b, J, 3, 4), ``points`` (b or 1, 3, V). The
+    per-vertex transforms come from one BLAS product; the chunk is small enough that they
+    stay in cache for the multiply-adds.
+    """
+    b, num_bones = transforms.shape[:2]
+    flat = transforms.reshape(b, num_bones, 12).transpose(0, 2, 1).reshape(b * 12, num_bones)
+    # Row 12·f + 4·r + c of the product is entry (r, c) of frame f's per-vertex transforms.
+    per_vertex = (flat @ weights_t).reshape(b, 3, 4, -1)
+    np.multiply(per_vertex[:, :, 0], points[:, 0:1], out=out)
+    out += per_vertex[:, :, 3]
+    for col in (1, 2):
+        out += per_vertex[:, :, col] * points[:, col : col + 1]
+
+
+def _chunk_frames(num_verts: int) -> int:
+    """Frames per blending chunk: their per-vertex transforms fill :data:`_BLEND_CHUNK_BYTES`."""
+    return max(1, _BLEND_CHUNK_BYTES // (num_verts * 12 * 8))
+
+
 def blend_transforms(weights: np.ndarray, transforms: np.ndarray, points: np.ndarray) -> np.ndarray:
     """Linear blend skinning: ``Σ_i weights[v, i] · transforms[b, i] · [points[b, v]; 1]``.
 
     Coordinates are stored coordinate-major ("structure of arrays") so that every step
     runs on contiguous planes: ``points`` is (B or 1, 3, V), the result (B, 3, V).
-    ``weights`` (V, J), ``transforms`` (B, J, 3, 4). The per-vertex transforms of a chunk
-    of frames come from one BLAS product; the chunk size bounds peak memory.
+    ``weights`` (V, J), ``transforms`` (B, J, 3, 4). Frames are blended in small chunks
+    (see :func:`_blend_chunk`), which bounds peak memory and keeps the work in cache.
     """
-    batch, num_bones = transforms.shape[:2]
+    batch = transforms.shape[0]
     num_verts = weights.shape[0]
     weights_t = np.ascontiguousarray(weights.T)
     out = np.empty((batch, 3, num_verts))
-    chunk = max(1, _BLEND_CHUNK_BYTES // (num_verts * 12 * 8))
+    chunk = _chunk_frames(num_verts)
     for start in range(0, batch, chunk):
         stop = min(batch, start + chunk)
-        b = stop - start
-        flat = transforms[start:stop].reshape(b, num_bones, 12).transpose(0, 2, 1)
-        # One GEMM: (b·12, J) @ (J, V); row 12·f + 4·r + c is entry (r, c) of frame f.
-        per_vertex = (flat.reshape(b * 12, num_bones) @ weights_t).reshape(b, 12, num_verts)
         pts = points[start:stop] if points.shape[0] == batch else points
-        res = out[start:stop]
-        scratch = np.empty((b, num_verts))
-        for row in range(3):
-            np.copyto(res[:, row], per_vertex[:, 4 * row + 3])
-            for col in range(3):
-                np.multiply(per_vertex[:, 4 * row + col], pts[:, col], out=scratch)
-                res[:, row] += scratch
+        _blend_chunk(weights_t, transforms[start:stop], pts, out[start:stop])
     return out
 
 
@@ -326,7 +344,6 @@ class SkelOutput:
     joint_transforms: np.ndarray  # (B, 24, 4, 4)
     local_rotations: np.ndarray  # (B, 24, 3, 3)
     rest_joints: np.ndarray  # (B, 24, 3)
-    v_shaped: np.ndarray | None  # (B, 6890, 3)
     skin_verts: np.ndarray | None  # (B, 6890, 3)
     skel_verts: np.ndarray | None  # (B, Nk, 3)
 
@@ -348,7 +365,15 @@ class SkelReference:
         )
         self._joint_template = model.J_regressor_osim @ template  # (24, 3)
         self._joint_dirs = np.einsum("jv,vcb->bjc", model.J_regressor_osim, shapedirs)
-        self._posedirs_t = np.ascontiguousarray(model.posedirs.transpose(2, 1, 0).reshape(207, -1))
+        # SMPL slots no SKEL joint writes keep Rs = I: their features are always zero.
+        slots = sorted(set(SMPL_CORRESP.tolist()) - {0})
+        self._feature_cols = np.concatenate([np.arange(9 * (s - 1), 9 * s) for s in slots])
+        posedirs_t = model.posedirs.transpose(2, 1, 0).reshape(NUM_POSE_FEATURES, -1)
+        # One basis for shape and correctives: v_pd = T + [β, features] · basis.
+        self._rest_basis = np.ascontiguousarray(
+            np.concatenate([self._shapedirs_t, posedirs_t[self._feature_cols]])
+        )
+        self._skin_weights_t = np.ascontiguousarray(model.skin_weights.T)
         self._skel_template_soa = np.ascontiguousarray(model.skel_template_v.T)[None]  # (1, 3, Nk)
         self._apose_rot = model.apose_rel_transfo[:, :3, :3]
         self._apose_trans = model.apose_rel_transfo[:, :3, 3]
@@ -509,6 +534,58 @@ class SkelReference:
         smpl_rot[:, slots] = rot[:, [last[s] for s in slots]]
         return (smpl_rot[:, 1:] - np.eye(3)).reshape(rot.shape[0], -1)
 
+    def _used_features(self, rot: np.ndarray) -> np.ndarray:
+        """The pose features that can be nonzero (B, F), in the order of the basis rows."""
+        return self.pose_features(rot)[:, self._feature_cols]
+
+    def _rest_soa(self, betas: np.ndarray, features: np.ndarray | None) -> np.ndarray:
+        """``v_pd = T + shapedirs·β (+ posedirs·features)`` coordinate-major (b, 3, 6890).
+
+        ``betas`` (b or 1, 10); ``features`` (b, F) from :meth:`_used_features`, or None
+        for no correctives (then the result has as many rows as ``betas``).
+        """
+        if features is None:
+            return self._shaped_soa(betas)
+        coeff = np.concatenate(
+            [np.broadcast_to(betas, (len(features), NUM_BETAS)), features], axis=1
+        )
+        rest = coeff @ self._rest_basis
+        rest += self._template_soa.reshape(-1)
+        return rest.reshape(-1, 3, NUM_SKIN_VERTS)
+
+    def _skin_soa(
+        self, betas: np.ndarray, features: np.ndarray | None, skinning: np.ndarray
+    ) -> np.ndarray:
+        """The posed skin (B, 3, 6890) without ``trans``. Groups of frames build their
+        ``v_pd`` with one product against the stacked shape / corrective basis, then blend it
+        in cache-sized chunks; no (B, 3, 6890) intermediate is stored."""
+        batch = skinning.shape[0]
+        out = np.empty((batch, 3, NUM_SKIN_VERTS))
+        shared = features is None and len(betas) == 1
+        group = batch if shared else max(1, _REST_GROUP_BYTES // (NUM_SKIN_VERTS * 3 * 8))
+        chunk = _chunk_frames(NUM_SKIN_VERTS)
+        for first in range(0, batch, group):
+            rows = slice(first, min(batch, first + group))
+            rows_betas = betas[rows] if len(betas) > 1 else betas
+            rest = self._rest_soa(rows_betas, None if features is None else features[rows])
+            for start in range(first, rows.stop, chunk):
+                stop = min(rows.stop, start + chunk)
+                points = rest if shared else rest[start - first : stop - first]
+                _blend_chunk(self._skin_weights_t, skinning[start:stop], points, out[start:stop])
+        return out
+
+    def corrected_vertices(self, poses: np.ndarray, betas: np.ndarray) -> np.ndarray:
+        """``v_pd = v_shaped + pose_offsets``: the rest-pose skin carrying each pose's
+        correctives (B, 6890, 3), SKEL rest frame, metres (SKEL_MATH.md 4.7).
+
+        Linear blend skinning of ``v_pd`` with the pose's transforms is SKEL's skin; this is
+        what a display skin binds to reproduce SKEL's correctives exactly.
+        """
+        poses = _as_batch("poses", poses, NUM_DOFS, None)
+        betas = self._betas(betas, poses.shape[0])
+        rot = self.local_rotations(self.shape_state(betas), poses)
+        return self._rest_soa(betas, self._used_features(rot)).transpose(0, 2, 1)
+
     def forward(
         self,
         poses: np.ndarray,
@@ -540,18 +617,12 @@ class SkelReference:
             glob_rot, glob_pos - np.einsum("bjxy,bjy->bjx", glob_rot, rest_joints)
         )
 
-        v_shaped = skin_verts = skel_verts = None
+        skin_verts = skel_verts = None
         if skin:
-            shaped = self._shaped_soa(betas)
-            posed = shaped
-            if pose_correctives:
-                offsets = self.pose_features(rot) @ self._posedirs_t
-                posed = offsets.reshape(batch, 3, NUM_SKIN_VERTS)
-                posed += shaped
-            skin = blend_transforms(self.model.skin_weights, skinning, posed)
+            features = self._used_features(rot) if pose_correctives else None
+            skin = self._skin_soa(betas, features, skinning)
             skin += trans[:, :, None]
             skin_verts = skin.transpose(0, 2, 1)
-            v_shaped = np.broadcast_to(shaped, (batch, 3, NUM_SKIN_VERTS)).transpose(0, 2, 1)
         if skeleton_mesh:
             aligned = self._aligned_skeleton_soa(state)
             skel = blend_transforms(self.model.skel_weights, skinning, aligned)
@@ -563,7 +634,6 @@ class SkelReference:
             joint_transforms=glob,
             local_rotations=rot,
             rest_joints=rest_joints,
-            v_shaped=v_shaped,
             skin_verts=skin_verts,
             skel_verts=skel_verts,
         )

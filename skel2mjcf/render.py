@@ -18,6 +18,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from skel2mjcf.corrective_skin import CorrectiveSkin
 from skel2mjcf.mjcf.assemble import BONE_GROUP, SKIN_GROUP
 
 #: View name -> (azimuth, elevation) of MuJoCo's free camera, degrees.
@@ -88,12 +89,14 @@ def render_qpos(
     width: int = 480,
     height: int = 640,
     distance: float | None = None,
+    skin: CorrectiveSkin | None = None,
 ) -> np.ndarray:
     """Render each configuration of ``qpos`` (P, nq) from each view: (P, V, H, W, 3) uint8.
 
     ``qpos`` must be complete, coupled slides included (use the pose mapping); only
     kinematics run, no physics. ``distance`` fixes the camera distance (m) for pictures
-    whose sizes should compare; by default each picture frames its body.
+    whose sizes should compare; by default each picture frames its body. ``skin`` (for
+    this ``model``) shows SKEL's skin with its pose correctives instead of plain LBS.
     """
     model.vis.headlight.ambient[:] = HEADLIGHT_AMBIENT
     model.vis.headlight.diffuse[:] = HEADLIGHT_DIFFUSE
@@ -110,6 +113,8 @@ def render_qpos(
         for p, config in enumerate(qpos):
             data.qpos[:] = config
             mujoco.mj_kinematics(model, data)
+            if skin is not None:
+                skin.update(config)
             for v, view in enumerate(views):
                 camera = _frame_camera(model, data, view, distance)
                 renderer.update_scene(data, camera=camera, scene_option=option)

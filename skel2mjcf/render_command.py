@@ -77,6 +77,7 @@ def run(args: argparse.Namespace) -> int:
     import sys
 
     from skel2mjcf.betas_io import BetasError, load_betas
+    from skel2mjcf.corrective_skin import CorrectiveSkin
     from skel2mjcf.mjcf import build
     from skel2mjcf.model import ModelFileError
     from skel2mjcf.model_source import load_model
@@ -90,8 +91,9 @@ def run(args: argparse.Namespace) -> int:
         built = build(betas, model=model, collision=None, actuators="none")
         qpos = built.mapping.qpos_from_skel(poses, np.zeros((len(poses), 3)))
         views = [v.strip() for v in args.views.split(",") if v.strip()]
-        images = render_qpos(built.compile(), qpos, show=args.show, views=views,
-                             width=width, height=height)  # fmt: skip
+        compiled = built.compile()
+        images = render_qpos(compiled, qpos, show=args.show, views=views, width=width,
+                             height=height, skin=CorrectiveSkin(built, compiled))  # fmt: skip
     except (BetasError, ModelFileError, ValueError, OSError) as exc:
         print(f"skel2mjcf render: error: {exc}", file=sys.stderr)
         return 2

@@ -12,8 +12,11 @@ module compares, in the MuJoCo world frame (``SKEL_TO_MUJOCO ·`` SKEL world):
   pose correctives off (MuJoCo skins have none), float32 in MuJoCo;
 - bone vertices: the rigid bone meshes as MuJoCo places them (``geom_xpos/xmat`` and the
   compiled ``mesh_vert``) and the blended-bone skin, vs the reference's ``skel_verts``;
-- for information, the reference skin with correctives on vs MuJoCo's skin (exactly zero
-  when the model's ``posedirs`` are zero, as on the synthetic stand-in);
+- the display skin: MuJoCo's skin with each pose's corrected bind vertices written into
+  ``skin_vert`` (:mod:`skel2mjcf.corrective_skin`) vs the reference skin with correctives
+  on, i.e. SKEL's own skin;
+- for information, the reference skin with correctives on vs MuJoCo's plain skin (exactly
+  zero only when the model's ``posedirs`` are zero);
 - the worst error of each coupled slide's quartic over its driver's range;
 - the round trip ``skel_from_qpos(qpos_from_skel(q, trans))``.
 """
@@ -25,9 +28,9 @@ from dataclasses import asdict, dataclass, field
 import mujoco
 import numpy as np
 
-from skel2mjcf.mjcf.bone_meshes import BLENDED_SKIN_NAME, bone_geom_name
+from skel2mjcf.corrective_skin import CorrectiveSkin
 from skel2mjcf.mjcf.kinematic_tree import SKEL_TO_MUJOCO
-from skel2mjcf.mjcf.skin import BODY_SKIN_NAME, skin_vertices
+from skel2mjcf.posed_meshes import PosedMeshes
 from skel2mjcf.reference import SkelReference
 from skel2mjcf.skeleton import DOF_RANGES, JOINT_NAMES, NUM_DOFS
 
@@ -37,13 +40,13 @@ TARGETS = {
     "joint_position_m": 1e-9,
     "joint_orientation_rad": 1e-8,
     "skin_vertex_m": 1e-6,
+    "display_skin_m": 1e-5,
     "bone_vertex_m": 1e-6,
     "coupling_fit_m": 2e-5,
     "roundtrip_pose_rad": 1e-9,
     "roundtrip_trans_m": 1e-9,
 }
 TRANS_RANGE = 1.0  # m: random root translations are uniform in [-1, 1]^3
-_SCENE_MAXGEOM = 1000
 
 
 @dataclass
@@ -53,7 +56,9 @@ class MatchReport:
     Errors are maxima over poses and points: metres for positions, radians (and degrees)
     for orientations. ``skin_vertex_m`` / ``bone_vertex_m`` are None when the model has no
     skin / no bones; ``corrective_skin_m`` is the reference skin *with* pose correctives
-    against MuJoCo's skin (information only; 0 when ``posedirs_zero``).
+    against MuJoCo's plain skin (information only; 0 when ``posedirs_zero``);
+    ``display_skin_m`` MuJoCo's skin with the corrective bind vertices of
+    :class:`~skel2mjcf.corrective_skin.CorrectiveSkin` against the reference with correctives.
     """
 
     model_source: str
@@ -68,6 +73,7 @@ class MatchReport:
     rigid_bone_vertex_m: float | None
     blended_bone_vertex_m: float | None
     corrective_skin_m: float | None
+    display_skin_m: float | None
     posedirs_zero: bool
     coupling_fit_m: dict[str, float]
     roundtrip_pose_rad: float
@@ -96,6 +102,7 @@ class MatchReport:
             "joint_position_m": self.joint_position_m,
             "joint_orientation_rad": self.joint_orientation_rad,
             "skin_vertex_m": self.skin_vertex_m,
+            "display_skin_m": self.display_skin_m,
             "bone_vertex_m": self.bone_vertex_m,
             "coupling_fit_m": self.max_coupling_fit_m,
             "roundtrip_pose_rad": self.roundtrip_pose_rad,
@@ -133,6 +140,7 @@ class MatchReport:
             ("joint orientation (rad)", self.joint_orientation_rad, "joint_orientation_rad"),
             ("joint orientation (deg)", self.joint_orientation_deg, None),
             ("skin vertex (m)", self.skin_vertex_m, "skin_vertex_m"),
+            ("corrective display skin (m)", self.display_skin_m, "display_skin_m"),
             ("rigid bone vertex (m)", self.rigid_bone_vertex_m, None),
             ("blended bone vertex (m)", self.blended_bone_vertex_m, None),
             ("bone vertex, all (m)", self.bone_vertex_m, "bone_vertex_m"),
@@ -205,54 +213,37 @@ def match_report(
     model = built.compile() if model is None else model
     data = mujoco.MjData(model)
     body_ids = np.array([model.body(name).id for name in JOINT_NAMES])
-    option = mujoco.MjvOption()
-    option.skingroup[:] = 1
-    scene = mujoco.MjvScene(model, maxgeom=_SCENE_MAXGEOM)
-    skin_index = {model.skin(k).name: k for k in range(model.nskin)}
-    rigid = []
-    if has_bones:
-        for joint, ids in built.bone_split.rigid.items():
-            geom = model.geom(bone_geom_name(joint))
-            mesh = int(model.geom_dataid[geom.id])
-            adr, num = model.mesh_vertadr[mesh], model.mesh_vertnum[mesh]
-            if num != len(ids):
-                raise RuntimeError(f"MuJoCo changed the vertex count of {geom.name}")
-            rigid.append((geom.id, ids, np.asarray(model.mesh_vert[adr : adr + num], float)))
-
+    meshes = PosedMeshes(built, model)
+    display = CorrectiveSkin(built, model) if meshes.has_skin else None
     qpos = mapping.qpos_from_skel(poses, trans)
-    errors = {k: 0.0 for k in ("pos", "ori", "skin", "rigid", "blended", "corr")}
+    bind = display.bind_vertices(qpos) if display is not None else None
+    lbs_bind = np.array(model.skin_vert)
+    errors = {k: 0.0 for k in ("pos", "ori", "skin", "rigid", "blended", "corr", "display")}
+
+    def worst(key: str, got: np.ndarray, expected: np.ndarray) -> None:
+        if len(got):
+            errors[key] = max(errors[key], np.abs(got - _mujoco_world(expected)).max())
+
     for b in range(n_poses):
         data.qpos[:] = qpos[b]
         mujoco.mj_kinematics(model, data)
-        ref_pos = _mujoco_world(out.joints[b])
-        errors["pos"] = max(errors["pos"], np.abs(data.xpos[body_ids] - ref_pos).max())
+        worst("pos", data.xpos[body_ids], out.joints[b])
         ref_rot = SKEL_TO_MUJOCO @ out.joint_transforms[b, :, :3, :3]
         angle = _rotation_angle(data.xmat[body_ids].reshape(-1, 3, 3), ref_rot)
         errors["ori"] = max(errors["ori"], angle.max())
-        if model.nskin:
-            skins = skin_vertices(model, data, scene, option)
-            if BODY_SKIN_NAME in skin_index:
-                verts = skins[skin_index[BODY_SKIN_NAME]]
-                errors["skin"] = max(
-                    errors["skin"], np.abs(verts - _mujoco_world(out.skin_verts[b])).max()
-                )
-                errors["corr"] = max(
-                    errors["corr"], np.abs(verts - _mujoco_world(corrective[b])).max()
-                )
-            if BLENDED_SKIN_NAME in skin_index:
-                verts = skins[skin_index[BLENDED_SKIN_NAME]]
-                ids = built.bone_split.blended
-                errors["blended"] = max(
-                    errors["blended"], np.abs(verts - _mujoco_world(out.skel_verts[b, ids])).max()
-                )
-        for geom_id, ids, local in rigid:
-            posed = local @ data.geom_xmat[geom_id].reshape(3, 3).T + data.geom_xpos[geom_id]
-            errors["rigid"] = max(
-                errors["rigid"], np.abs(posed - _mujoco_world(out.skel_verts[b, ids])).max()
-            )
+        skin, bones = meshes.read(data)
+        if skin is not None:
+            worst("skin", skin, out.skin_verts[b])
+            worst("corr", skin, corrective[b])
+            display.set_bind_vertices(bind[b])
+            worst("display", meshes.read(data)[0], corrective[b])
+            model.skin_vert[:] = lbs_bind
+        if bones is not None:
+            worst("rigid", bones[meshes.rigid_ids], out.skel_verts[b, meshes.rigid_ids])
+            worst("blended", bones[meshes.blended_ids], out.skel_verts[b, meshes.blended_ids])
 
     back_poses, back_trans = mapping.skel_from_qpos(qpos)
-    has_skin = BODY_SKIN_NAME in skin_index
+    has_skin = meshes.has_skin
     return MatchReport(
         model_source=built.model.source,
         gender=built.gender,
@@ -263,11 +254,10 @@ def match_report(
         joint_position_m=float(errors["pos"]),
         joint_orientation_rad=float(errors["ori"]),
         skin_vertex_m=float(errors["skin"]) if has_skin else None,
-        rigid_bone_vertex_m=float(errors["rigid"]) if rigid else None,
-        blended_bone_vertex_m=(
-            float(errors["blended"]) if BLENDED_SKIN_NAME in skin_index else None
-        ),
+        rigid_bone_vertex_m=float(errors["rigid"]) if len(meshes.rigid_ids) else None,
+        blended_bone_vertex_m=float(errors["blended"]) if len(meshes.blended_ids) else None,
         corrective_skin_m=float(errors["corr"]) if has_skin else None,
+        display_skin_m=float(errors["display"]) if has_skin else None,
         posedirs_zero=not np.any(built.model.posedirs),
         coupling_fit_m={fit.slide.name: fit.max_error for fit in built.couplings},
         roundtrip_pose_rad=float(np.abs(back_poses - poses).max()),

@@ -5,7 +5,8 @@ residual root assistance, without, or both) the body of the clip's β (or ``--be
 built with motor actuators, put on a floor and driven to follow the clip
 (:func:`skel2mjcf.tracking.tracker.track`). Results go to ``OUT/<clip>/<mode>/report.json``
 (see :mod:`skel2mjcf.tracking.metrics`), with ``--plot`` a PNG of the errors over time,
-with ``--video`` an mp4 (or PNG frames). Clips run in a process pool (``--jobs``), one
+with ``--video`` an mp4 (or PNG frames), and the simulated motion as a SKEL clip,
+``simulated.npz`` (for ``skel2mjcf export``). Clips run in a process pool (``--jobs``), one
 progress line per run. ``--demo`` tracks the bundled synthetic walk in both modes and
 plots them together.
 """
@@ -28,7 +29,7 @@ from skel2mjcf.bundled import demo_walk_path
 from skel2mjcf.cli_args import add_model_dir_argument
 from skel2mjcf.model import GENDERS, ModelFileError
 from skel2mjcf.model_source import load_model
-from skel2mjcf.motion import MotionFileError, read_motion
+from skel2mjcf.motion import MotionClip, MotionFileError, read_motion, write_skel_motion
 from skel2mjcf.tracking.controller import Gains
 
 DEMO_CLIP = demo_walk_path()
@@ -169,18 +170,24 @@ def run_job(job: Job) -> tuple[Job, dict]:
     report["betas"] = [float(b) for b in betas]
     out = Path(job.out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    poses, trans = built.mapping.skel_from_qpos(result.qpos)
+    simulated = MotionClip(poses, trans, np.array(betas), 1.0 / result.dt, gender,
+                           f"simulated tracking of {job.clip_path}")  # fmt: skip
+    report["simulated_motion"] = str(write_skel_motion(simulated, out / "simulated.npz"))
     if job.plot:
         from skel2mjcf.tracking.plot import plot_reports
 
         report["plot"] = str(plot_reports({MODES[job.residual]: report}, out / "errors.png"))
     if job.video:
+        from skel2mjcf.corrective_skin import CorrectiveSkin
         from skel2mjcf.render import RenderUnavailable
         from skel2mjcf.tracking.video import write_video
 
         try:
             model, _ = scene_model(built, job.toe_contact)
             report["video"] = str(write_video(model, result.qpos, 1.0 / result.dt,
-                                              out / "tracking.mp4"))  # fmt: skip
+                                              out / "tracking.mp4",
+                                              skin=CorrectiveSkin(built, model)))  # fmt: skip
         except RenderUnavailable as exc:
             report["video"] = f"not written: {exc}"
     (out / "report.json").write_text(json.dumps(report, indent=1) + "\n")

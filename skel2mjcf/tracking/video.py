@@ -13,6 +13,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from skel2mjcf.corrective_skin import CorrectiveSkin
 from skel2mjcf.render import offscreen_renderer, save_png
 
 MAX_FPS = 30.0
@@ -22,8 +23,12 @@ CAMERA_ELEVATION = -10.0  # degrees
 CAMERA_AZIMUTH = 0.0  # degrees: looking along +X, at the body's right side
 
 
-def render_frames(model: mujoco.MjModel, qpos: np.ndarray) -> np.ndarray:
-    """Render each row of ``qpos`` (F, nq) of ``model``: (F, HEIGHT, WIDTH, 3) uint8."""
+def render_frames(
+    model: mujoco.MjModel, qpos: np.ndarray, skin: CorrectiveSkin | None = None
+) -> np.ndarray:
+    """Render each row of ``qpos`` (F, nq) of ``model``: (F, HEIGHT, WIDTH, 3) uint8.
+
+    ``skin`` (for this ``model``) shows SKEL's skin with its pose correctives."""
     renderer = offscreen_renderer(model, WIDTH, HEIGHT)
     data = mujoco.MjData(model)
     camera = mujoco.MjvCamera()
@@ -37,17 +42,26 @@ def render_frames(model: mujoco.MjModel, qpos: np.ndarray) -> np.ndarray:
         for i, row in enumerate(qpos):
             data.qpos[:] = row
             mujoco.mj_kinematics(model, data)
+            if skin is not None:
+                skin.update(row)
             camera.lookat[:] = [data.xpos[pelvis, 0], data.xpos[pelvis, 1], 0.9]
             renderer.update_scene(data, camera=camera)
             frames[i] = renderer.render()
     return frames
 
 
-def write_video(model: mujoco.MjModel, qpos: np.ndarray, fps: float, path: str | Path) -> Path:
+def write_video(
+    model: mujoco.MjModel,
+    qpos: np.ndarray,
+    fps: float,
+    path: str | Path,
+    skin: CorrectiveSkin | None = None,
+) -> Path:
     """Render ``qpos`` (steps at ``fps`` Hz) and write ``path`` (.mp4) or, without imageio,
-    PNG frames in the folder ``path`` without suffix. Returns what was written."""
+    PNG frames in the folder ``path`` without suffix. Returns what was written. ``skin``
+    shows SKEL's corrected skin (see :func:`render_frames`)."""
     stride = max(1, round(fps / MAX_FPS))
-    frames = render_frames(model, qpos[::stride])
+    frames = render_frames(model, qpos[::stride], skin)
     path = Path(path)
     try:
         import imageio.v2 as imageio
