@@ -27,6 +27,11 @@ def synthetic_skin_path(gender: str) -> Path:
     return synthetic_data_dir() / f"skin_{gender}.npz"
 
 
+def synthetic_correctives_path(gender: str) -> Path:
+    """The stand-in's pose correctives: ``skel2mjcf/data/synthetic/correctives_<gender>.npz``."""
+    return synthetic_data_dir() / f"correctives_{gender}.npz"
+
+
 def demo_walk_path() -> Path:
     """The bundled synthetic walk, ``skel2mjcf/data/motions/synthetic_walk.npz`` (SKEL clip)."""
     return _path("motions", "synthetic_walk.npz")

@@ -61,10 +61,12 @@ def test_report_output() -> None:
     assert set(TARGETS) <= set(data["targets"])
     assert len(data["coupling_fit_m"]) == 20
     table = report.format_table()
-    for label in ("joint position", "joint orientation (deg)", "skin vertex", "bone vertex"):
+    for label in ("joint position", "joint orientation (deg)", "skin vertex", "bone vertex",
+                  "corrective display skin"):  # fmt: skip
         assert label in table
-    # the synthetic stand-in has zero posedirs: correctives change nothing
-    assert report.posedirs_zero and report.corrective_skin_m == report.skin_vertex_m
+    # the stand-in's correctives move its skin away from plain LBS; the display skin keeps up
+    assert not report.posedirs_zero and report.corrective_skin_m > 1e-3
+    assert report.display_skin_m < TARGETS["display_skin_m"]
     with pytest.raises(ValueError, match="n_poses"):
         match_report(built("male", "zero"), n_poses=0)
 

@@ -12,6 +12,7 @@ from skel2mjcf.model_source import load_model
 from skel2mjcf.reference import SkelReference
 from skel2mjcf.skeleton import DOF_NAMES, DOF_RANGES, JOINT_NAMES, PARENTS
 from skel2mjcf.synthetic import synthetic_model_dict, write_synthetic_files
+from skel2mjcf.synthetic.correctives import CORRECTED_JOINTS, feature_columns
 from skel2mjcf.synthetic.model_dict import build_model_dict, load_skin_mesh
 
 
@@ -34,7 +35,10 @@ def test_dict_has_every_official_key_and_type(gender):
     assert raw["skin_template_f"].shape == (13776, 3)
     assert raw["shapedirs"].shape == (6890, 3, 10)
     assert raw["posedirs"].shape == (6890, 3, 207)
-    assert not np.any(raw["posedirs"]), "the stand-in has no pose correctives"
+    corrected = np.concatenate([feature_columns(j) for j in CORRECTED_JOINTS])
+    others = np.setdiff1d(np.arange(207), corrected)
+    assert np.any(raw["posedirs"][:, :, corrected]), "the stand-in has pose correctives"
+    assert not np.any(raw["posedirs"][:, :, others]), "only the corrected joints' features"
     assert raw["J_regressor"].shape == raw["J_regressor_osim"].shape == (24, 6890)
     kintree = raw["osim_kintree_table"]
     assert np.array_equal(kintree[1], np.arange(24))

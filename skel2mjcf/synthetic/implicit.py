@@ -7,6 +7,8 @@ blend length :data:`BLEND` so limbs merge into the trunk without creases. Pure n
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 from skel2mjcf.synthetic.recipe import Primitives
@@ -67,11 +69,11 @@ def _bounds(prims: Primitives) -> tuple[np.ndarray, np.ndarray]:
     return lo - _REACH, hi + _REACH
 
 
-def _single(prims: Primitives, index: int) -> Primitives:
-    """The primitive ``index`` (in :func:`primitive_distances` order) alone."""
+def subset(prims: Primitives, indices: np.ndarray) -> Primitives:
+    """The primitives ``indices`` (in :func:`primitive_distances` order), same order."""
+    indices = np.asarray(indices, dtype=int)
     n_cap = len(prims.cap_a)
-    caps = slice(index, index + 1) if index < n_cap else slice(0, 0)
-    ells = slice(index - n_cap, index - n_cap + 1) if index >= n_cap else slice(0, 0)
+    caps, ells = indices[indices < n_cap], indices[indices >= n_cap] - n_cap
     return Primitives(
         prims.cap_a[caps], prims.cap_b[caps], prims.cap_r0[caps], prims.cap_r1[caps],
         prims.cap_e[caps], prims.cap_flat[caps], prims.cap_joint[caps],
@@ -104,7 +106,7 @@ def field_sampled(prims: Primitives, points: np.ndarray) -> np.ndarray:
     dists = []
     for p in range(len(lo)):
         idx = np.flatnonzero(np.all((points >= lo[p]) & (points <= hi[p]), axis=1))
-        d = primitive_distances(_single(prims, p), points[idx])[:, 0]
+        d = primitive_distances(subset(prims, [p]), points[idx])[:, 0]
         np.minimum.at(low, idx, d)
         dists.append((idx, d))
     for idx, d in dists:
@@ -115,23 +117,35 @@ def field_sampled(prims: Primitives, points: np.ndarray) -> np.ndarray:
     return value
 
 
-def gradient(prims: Primitives, points: np.ndarray, step: float = 1e-5) -> np.ndarray:
-    """Central-difference gradient of :func:`field` at ``points`` (N, 3)."""
+def numeric_gradient(
+    value: Callable[[np.ndarray], np.ndarray], points: np.ndarray, step: float = 1e-5
+) -> np.ndarray:
+    """Central-difference gradient (N, 3) of the scalar field ``value`` at ``points``."""
     grad = np.empty((len(points), 3))
     for axis in range(3):
         offset = np.zeros(3)
         offset[axis] = step
-        grad[:, axis] = (field(prims, points + offset) - field(prims, points - offset)) / (
-            2.0 * step
-        )
+        grad[:, axis] = (value(points + offset) - value(points - offset)) / (2.0 * step)
     return grad
 
 
-def project(prims: Primitives, points: np.ndarray, iterations: int = 8) -> np.ndarray:
-    """Newton-project ``points`` onto the zero level set along the field's gradient."""
+def gradient(prims: Primitives, points: np.ndarray, step: float = 1e-5) -> np.ndarray:
+    """Central-difference gradient of :func:`field` at ``points`` (N, 3)."""
+    return numeric_gradient(lambda p: field(prims, p), points, step)
+
+
+def project_to_zero(
+    value: Callable[[np.ndarray], np.ndarray], points: np.ndarray, iterations: int = 8
+) -> np.ndarray:
+    """Newton-project ``points`` onto the zero level set of ``value`` along its gradient."""
     points = np.array(points, dtype=np.float64)
     for _ in range(iterations):
-        value = field(prims, points)
-        grad = gradient(prims, points)
-        points -= (value / np.maximum(np.sum(grad**2, axis=1), 1e-12))[:, None] * grad
+        level = value(points)
+        grad = numeric_gradient(value, points)
+        points -= (level / np.maximum(np.sum(grad**2, axis=1), 1e-12))[:, None] * grad
     return points
+
+
+def project(prims: Primitives, points: np.ndarray, iterations: int = 8) -> np.ndarray:
+    """Newton-project ``points`` onto the skin (the zero level set of :func:`field`)."""
+    return project_to_zero(lambda p: field(prims, p), points, iterations)

@@ -1,8 +1,10 @@
 """Assemble the synthetic stand-in into the official model-file dict (SKEL_MATH.md 1).
 
-The meshed skin (``skel2mjcf/data/synthetic/skin_<gender>.npz``, made by :mod:`.meshing`) is the
-only stored data; everything else is computed here with numpy/scipy from the recipe:
-shape directions, the NNLS joint regressor, skinning weights, joint frames and bones.
+The meshed skin (``skel2mjcf/data/synthetic/skin_<gender>.npz``, made by :mod:`.meshing`) and
+the pose correctives fitted to the recipe (``correctives_<gender>.npz``, made by
+:mod:`.correctives`, too slow to fit at load time) are the only stored data; everything else
+is computed here with numpy/scipy from the recipe: shape directions, the NNLS joint
+regressor, skinning weights, joint frames and bones.
 """
 
 from __future__ import annotations
@@ -13,10 +15,10 @@ import functools
 import numpy as np
 import scipy.sparse
 
-from skel2mjcf.bundled import synthetic_skin_path
+from skel2mjcf.bundled import synthetic_correctives_path, synthetic_skin_path
 from skel2mjcf.model import GENDERS, SUPPORTED_VERSION, ModelFileError
 from skel2mjcf.skeleton import DOF_NAMES, JOINT_NAMES, NUM_JOINTS, PARENTS
-from skel2mjcf.synthetic import bones, frames, recipe, regressor, shape, weights
+from skel2mjcf.synthetic import bones, correctives, frames, recipe, regressor, shape, weights
 
 
 def load_skin_mesh(gender: str) -> tuple[np.ndarray, np.ndarray]:
@@ -31,8 +33,25 @@ def load_skin_mesh(gender: str) -> tuple[np.ndarray, np.ndarray]:
         return data["vertices"].astype(np.float64), data["faces"].astype(np.int64)
 
 
-def build_model_dict(gender: str, verts: np.ndarray, faces: np.ndarray) -> dict:
-    """The model dict for ``gender`` around the skin mesh ``verts`` / ``faces``."""
+def load_correctives(gender: str) -> dict[int, tuple[np.ndarray, np.ndarray]]:
+    """The stand-in's stored pose-corrective blocks for ``gender`` (see :mod:`.correctives`)."""
+    path = synthetic_correctives_path(gender)
+    if not path.is_file():
+        raise ModelFileError(
+            f"{path}: the synthetic stand-in's pose correctives are missing from the installed "
+            "package; reinstall skel2mjcf"
+        )
+    return correctives.load_blocks(path)
+
+
+def build_model_dict(
+    gender: str,
+    verts: np.ndarray,
+    faces: np.ndarray,
+    corrective_blocks: dict[int, tuple[np.ndarray, np.ndarray]] | None = None,
+) -> dict:
+    """The model dict for ``gender`` around the skin mesh ``verts`` / ``faces``, with the
+    pose correctives ``corrective_blocks`` (None: zero ``posedirs``, as the fit starts)."""
     body = recipe.body(gender)
     shapedirs, joint_dirs = shape.shape_directions(gender, verts, faces)
     reg = regressor.fit_regressor(verts, shapedirs, body.joints, joint_dirs)
@@ -50,8 +69,11 @@ def build_model_dict(gender: str, verts: np.ndarray, faces: np.ndarray) -> dict:
         "skin_template_v": verts,
         "skin_template_f": faces,
         "shapedirs": shapedirs,
-        # No pose correctives: the stand-in has none (and does not pretend to).
-        "posedirs": np.zeros(verts.shape + (207,)),
+        "posedirs": (
+            np.zeros(verts.shape + (207,))
+            if corrective_blocks is None
+            else correctives.dense_posedirs(corrective_blocks)
+        ),
         "J_regressor": sparse(reg),
         "J_regressor_osim": sparse(reg),
         "skin_weights": sparse(weights.skin_weights(verts, faces, body)),
@@ -70,7 +92,7 @@ def build_model_dict(gender: str, verts: np.ndarray, faces: np.ndarray) -> dict:
 
 @functools.cache
 def _cached(gender: str) -> dict:
-    return build_model_dict(gender, *load_skin_mesh(gender))
+    return build_model_dict(gender, *load_skin_mesh(gender), load_correctives(gender))
 
 
 def synthetic_model_dict(gender: str) -> dict:
