@@ -1,7 +1,8 @@
 """The ``skel2mjcf`` command line.
 
 ``skel2mjcf --betas b.npy ...`` generates MuJoCo models (the main job); a few
-subcommands (``skel2mjcf track ...``, ``skel2mjcf render ...``) do the rest. Each command
+subcommands (``skel2mjcf track ...``, ``skel2mjcf render ...``, ``skel2mjcf export ...``)
+do the rest. Each command
 lives in its own module exposing ``add_arguments(parser)`` and ``run(args) -> int``.
 """
 

@@ -39,7 +39,8 @@ def _clip(path: Path, betas: np.ndarray, gender: str | None, seed: int = 0) -> P
 
 def test_export_matches_independent_skel_with_correctives(tmp_path: Path) -> None:
     """A random-layout SKEL-format file with non-zero posedirs, female: each exported skin
-    equals a loop-based SKEL implementation with correctives on to 1e-5 m."""
+    equals a loop-based SKEL implementation with correctives on: 2.3e-7 m measured (MuJoCo
+    skins are float32), asserted at 1e-6 m (the target is 1e-5 m)."""
     raw = random_model_dict(seed=7)
     model_dir = tmp_path / "models"
     model_dir.mkdir()
@@ -60,7 +61,7 @@ def test_export_matches_independent_skel_with_correctives(tmp_path: Path) -> Non
         got, faces = _obj(path)
         np.testing.assert_array_equal(faces, model.skin_template_f)
         assert got.shape == expected.shape
-        np.testing.assert_allclose(got, expected, atol=1e-5, rtol=0)
+        np.testing.assert_allclose(got, expected, atol=1e-6, rtol=0)
         without = SkelReference(model).forward(
             poses[frame], betas, trans[frame], pose_correctives=False, skeleton_mesh=False
         )
