@@ -28,6 +28,7 @@ def test_targets_met(gender: str, beta_key: str) -> None:
     assert report.blended_bone_vertex_m <= 1e-6
     assert report.max_coupling_fit_m <= 2e-5
     assert report.roundtrip_pose_rad <= 1e-9 and report.roundtrip_trans_m <= 1e-9
+    assert report.display_skin_m <= 1e-6  # README: 3.8e-7 m worst (100 poses), target 1e-5
     assert report.passed
 
 
@@ -69,6 +70,15 @@ def test_report_output() -> None:
     assert report.display_skin_m < TARGETS["display_skin_m"]
     with pytest.raises(ValueError, match="n_poses"):
         match_report(built("male", "zero"), n_poses=0)
+
+
+@pytest.mark.parametrize("gender", ["male", "female"])
+def test_correctives_move_the_skin_as_the_readme_says(gender: str) -> None:
+    """README: plain MuJoCo skinning misses the stand-in's correctives by up to 7.5 cm over
+    the report's 100 poses (0.074 m male, 0.075 m female)."""
+    report = match_report(built(gender, "zero"), n_poses=100)
+    assert report.corrective_skin_m == pytest.approx(0.0745, abs=0.0015)
+    assert report.display_skin_m <= 1e-6
 
 
 def test_report_detects_a_wrong_model() -> None:

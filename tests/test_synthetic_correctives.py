@@ -52,9 +52,9 @@ def test_stored_correctives_are_small_and_sparse(gender: str) -> None:
 @pytest.mark.parametrize(
     ("dof", "degrees", "joint", "plain_mm", "corrected_mm"),
     [
-        ("knee_angle_r", 120.0, KNEE, (11.68, 51.18), (2.42, 37.95)),
-        ("elbow_flexion_r", 120.0, ELBOW, (8.18, 38.95), (1.22, 27.79)),
-        ("shoulder_r_y", np.degrees(1.2), SHOULDER, (3.66, 20.86), (0.40, 2.80)),
+        ("knee_angle_r", 120.0, KNEE, (11.68, 51.18), (2.72, 38.20)),
+        ("elbow_flexion_r", 120.0, ELBOW, (8.18, 38.95), (1.35, 27.91)),
+        ("shoulder_r_y", np.degrees(1.2), SHOULDER, (3.66, 20.86), (0.36, 2.91)),
     ],
 )
 def test_correctives_bring_the_skin_to_the_posed_recipe(
@@ -73,7 +73,7 @@ def test_correctives_bring_the_skin_to_the_posed_recipe(
 
 @pytest.mark.parametrize(
     ("dof", "plain_ml", "corrected_ml"),
-    [("knee_angle_r", -653.5, -237.8), ("elbow_flexion_r", -339.5, -57.8)],
+    [("knee_angle_r", -653.5, -252.3), ("elbow_flexion_r", -339.5, -66.7)],
 )
 def test_correctives_restore_volume_at_120_degrees(synthetic_male, dof, plain_ml, corrected_ml):
     """Whole-skin volume change (ml) at 120° of flexion, plain LBS vs with correctives."""

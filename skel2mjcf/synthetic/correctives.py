@@ -43,7 +43,9 @@ PROJECTION_STEPS = 6
 MAX_OFFSET = 0.04
 #: Offsets below this (m) over all samples are dropped: the vertex stays uncorrected.
 MIN_OFFSET = 2e-5
-_RIDGE = 1e-6
+#: Ridge weight (per sample) of the least-squares fit: it shrinks the feature directions
+#: the samples barely excite, which mixes of DOFs would otherwise amplify.
+_RIDGE = 1e-2
 _SEED = 0
 
 
