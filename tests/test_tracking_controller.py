@@ -38,8 +38,8 @@ def _state(model: mujoco.MjModel, reference, step: int, disturb: float = 0.0) ->
 def test_commanded_forces_give_the_planned_accelerations(residual: bool) -> None:
     """Without contacts, the commanded torques (and the residual, when applied) produce the
     planned hinge and root accelerations in MuJoCo's forward dynamics, coupled slides and
-    their soft equality constraints included: with residual exactly the desired ones;
-    without, the root falls freely."""
+    their soft equality constraints included: with residual the desired ones (the root's
+    within the residual's cap); without, the root falls freely."""
     _, model, floor, layout, reference = _setup("walk")
     free = copy.copy(model)
     free.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
@@ -54,8 +54,10 @@ def test_commanded_forces_give_the_planned_accelerations(residual: bool) -> None
     dofs = controller.free_dofs
     scale = np.abs(wanted[dofs]).max()
     assert np.abs(data.qacc[dofs] - command.acceleration[dofs]).max() < 1e-6 * scale
-    if residual:
-        np.testing.assert_array_equal(command.acceleration, wanted)
+    if residual:  # the hinges' exactly; the root's as far as the 1 BW residual cap allows
+        hinges = layout.actuator_dofs
+        np.testing.assert_array_equal(command.acceleration[hinges], wanted[hinges])
+        assert np.linalg.norm(command.residual[:3]) <= (1 + 1e-9) * layout.mass * 9.81
     else:  # nothing holds the body up: it falls
         root = layout.root_dofs
         assert data.qacc[root[2]] < -5.0

@@ -79,6 +79,18 @@ def support_centres(
     return centres, supported
 
 
+def second_difference(n: int, dt: float) -> scipy.sparse.csr_matrix:
+    """The (n, n) sparse operator of the second derivative of ``n`` ≥ 3 samples ``dt`` s
+    apart (central differences; the end rows repeat their neighbours')."""
+    second = (
+        scipy.sparse.diags(
+            [np.ones(n - 2), -2 * np.ones(n - 2), np.ones(n - 2)], [0, 1, 2], shape=(n - 2, n)
+        ).tocsr()
+        / dt**2
+    )
+    return scipy.sparse.vstack([second[:1], second, second[-1:]]).tocsr()
+
+
 def lateral_shift(
     zmp: np.ndarray, factor: np.ndarray, centres: np.ndarray, supported: np.ndarray, dt: float
 ) -> np.ndarray:
@@ -87,14 +99,7 @@ def lateral_shift(
     n = len(zmp)
     if n < 3:
         return np.zeros(n)
-    second = (
-        scipy.sparse.diags(
-            [np.ones(n - 2), -2 * np.ones(n - 2), np.ones(n - 2)], [0, 1, 2], shape=(n - 2, n)
-        ).tocsr()
-        / dt**2
-    )
-    # pad to one row per sample (end rows: the neighbour's acceleration)
-    second = scipy.sparse.vstack([second[:1], second, second[-1:]]).tocsr()
+    second = second_difference(n, dt)
     weight = scipy.sparse.diags(supported.astype(float))
     zmp_rows = weight @ (scipy.sparse.identity(n) - scipy.sparse.diags(factor) @ second)
     lhs = scipy.sparse.vstack([

@@ -4,10 +4,12 @@ For each clip (``.pkl``/``.npz`` SKEL motions or OpenSim ``.mot``) and each mode
 residual root assistance, without, or both) the body of the clip's β (or ``--betas``) is
 built with motor actuators, put on a floor and driven to follow the clip
 (:func:`skel2mjcf.tracking.tracker.track`). Results go to ``OUT/<clip>/<mode>/report.json``
-(see :mod:`skel2mjcf.tracking.metrics`), with ``--plot`` a PNG of the errors over time,
+(see :mod:`skel2mjcf.tracking.metrics`) with ``grf.csv`` (per-foot ground reaction force
+per frame), with ``--plot`` a PNG of the errors and ground forces over time,
 with ``--video`` an mp4 (or PNG frames). Clips run in a process pool (``--jobs``), one
-progress line per run. ``--demo`` tracks the bundled synthetic walk in both modes and
-plots them together.
+progress line per run and per simulated second, and a summary table at the end (success
+rate, mean joint error, real-time factor: :mod:`.summary`). ``--demo`` tracks the bundled
+synthetic walk in both modes and plots them together.
 """
 
 from __future__ import annotations
@@ -30,6 +32,7 @@ from skel2mjcf.model import GENDERS, ModelFileError
 from skel2mjcf.model_source import load_model
 from skel2mjcf.motion import MotionFileError, read_motion
 from skel2mjcf.tracking.controller import Gains
+from skel2mjcf.tracking.mpc import PlannerSettings
 
 DEMO_CLIP = demo_walk_path()
 MODES = {True: "residual", False: "no_residual"}
@@ -54,6 +57,8 @@ class Job:
     root_smoothing: float
     plot: bool
     video: bool
+    planner: PlannerSettings | None = None
+    consistent: bool = False
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -93,6 +98,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--root-smoothing", type=float, default=0.0, metavar="S",
         help="low-pass the followed root translation over S seconds (0: off)",
     )  # fmt: skip
+    parser.add_argument(
+        "--consistent", action="store_true",
+        help="first move the followed root so that the clip's own residual falls (RRA-like)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--planner", choices=("greedy", "sampling"), default="greedy",
+        help="greedy inverse dynamics (default) or predictive-sampling MPC (no residual)",
+    )  # fmt: skip
+    parser.add_argument("--samples", type=int, default=PlannerSettings.samples,
+                        help=f"MPC rollouts per replan ({PlannerSettings.samples})")  # fmt: skip
+    parser.add_argument("--horizon", type=float, default=PlannerSettings.horizon,
+                        help=f"MPC horizon in s ({PlannerSettings.horizon:g})")  # fmt: skip
 
 
 class InputError(ValueError):
@@ -131,6 +148,15 @@ def make_jobs(args: argparse.Namespace) -> list[Job]:
     if args.model_dir is not None and not Path(args.model_dir).is_dir():
         raise InputError(f"--model-dir {args.model_dir}: no such folder")
     betas = _betas(args.betas, len(clips))
+    planner = None
+    if args.planner == "sampling":
+        if args.residual:
+            raise InputError("--planner sampling tracks without residual: add --no-residual")
+        try:
+            planner = PlannerSettings(samples=args.samples, horizon=args.horizon)
+        except ValueError as exc:
+            raise InputError(str(exc)) from exc
+        args.residual = False
     modes = [args.residual] if args.residual is not None else (
         [True, False] if args.demo else [True]
     )  # fmt: skip
@@ -138,7 +164,7 @@ def make_jobs(args: argparse.Namespace) -> list[Job]:
         Job(clip, beta, args.gender, args.model_dir, mode,
             str(Path(args.out) / Path(clip).stem / MODES[mode]), args.duration, args.strength,
             args.omega, args.toe_contact, args.balance, args.root_smoothing,
-            args.plot or args.demo, args.video)
+            args.plot or args.demo, args.video, planner, args.consistent)
         for clip, beta in zip(clips, betas, strict=True) for mode in modes
     ]  # fmt: skip
 
@@ -152,9 +178,13 @@ def _built(betas: tuple[float, ...], gender: str, model_dir: str | None,
     return build(np.array(betas), model=model, strength=strength, skin=visuals, bones=visuals)
 
 
+def _print_now(line: str) -> None:
+    print(line, flush=True)
+
+
 def run_job(job: Job) -> tuple[Job, dict]:
     """Track one clip in one mode and write its outputs; returns the report."""
-    from skel2mjcf.tracking.metrics import tracking_report
+    from skel2mjcf.tracking.metrics import tracking_report, write_grf_csv
     from skel2mjcf.tracking.tracker import scene_model, track
 
     clip = read_motion(job.clip_path)
@@ -163,16 +193,22 @@ def run_job(job: Job) -> tuple[Job, dict]:
     built = _built(betas, gender, job.model_dir, job.strength, job.video)
     result = track(clip, built, residual=job.residual, gains=Gains(omega=job.omega),
                    duration=job.duration, toe_contact=job.toe_contact, balance=job.balance,
-                   root_smoothing=job.root_smoothing)  # fmt: skip
+                   root_smoothing=job.root_smoothing, planner=job.planner,
+                   consistent=job.consistent, progress=_print_now)  # fmt: skip
     report = tracking_report(result)
     report["gender"] = gender
     report["betas"] = [float(b) for b in betas]
     out = Path(job.out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    write_grf_csv(result, out / "grf.csv")
     if job.plot:
         from skel2mjcf.tracking.plot import plot_reports
 
-        report["plot"] = str(plot_reports({MODES[job.residual]: report}, out / "errors.png"))
+        try:
+            report["plot"] = str(plot_reports({MODES[job.residual]: report}, out / "errors.png"))
+        except ImportError as exc:
+            report["plot"] = f"not written: {exc}"
+            print(f"note: no plot ({exc})", flush=True)
     if job.video:
         from skel2mjcf.render import RenderUnavailable
         from skel2mjcf.tracking.video import write_video
@@ -189,13 +225,18 @@ def run_job(job: Job) -> tuple[Job, dict]:
 
 def _progress(job: Job, report: dict) -> str:
     fell = f"FELL at {report['fall_time_s']:.2f} s" if report["fell"] else "no fall"
+    if report["diverged"]:
+        measured = f"DIVERGED at {report['fall_time_s']:.2f} s, metrics invalid"
+    else:
+        measured = (
+            f"mean joint error {report['mean_joint_error_mm']:.1f} mm, residual force "
+            f"{report['residual_force_mean_pct_bw']:.1f}% BW mean, saturation "
+            f"{report['saturation_pct']:.1f}%"
+        )
     line = (
         f"{Path(job.clip_path).stem} [{MODES[job.residual]}]: {report['seconds_tracked']:.2f}"
-        f"/{report['clip_duration_s']:.2f} s tracked ({fell}), mean joint error "
-        f"{report['mean_joint_error_mm']:.1f} mm, residual force "
-        f"{report['residual_force_mean_pct_bw']:.1f}% BW mean, saturation "
-        f"{report['saturation_pct']:.1f}%, {report['wall_time_per_motion_second']:.2f} s wall "
-        f"per s -> {job.out_dir}/report.json"
+        f"/{report['clip_duration_s']:.2f} s tracked ({fell}), {measured}, "
+        f"{report['wall_time_per_motion_second']:.2f} s wall per s -> {job.out_dir}/report.json"
     )
     if "video" in report:
         line += f"; video: {report['video']}"
@@ -226,9 +267,15 @@ def run(args: argparse.Namespace) -> int:
     except (MotionFileError, ModelFileError, ValueError) as exc:
         print(f"skel2mjcf track: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    from skel2mjcf.tracking.summary import summary_table
+
+    print(summary_table(reports.values()))
     if args.demo and len(reports) > 1:
         from skel2mjcf.tracking.plot import plot_reports
 
-        path = plot_reports(reports, Path(args.out) / DEMO_CLIP.stem / "errors.png")
-        print(f"wrote {path}")
+        try:
+            path = plot_reports(reports, Path(args.out) / DEMO_CLIP.stem / "errors.png")
+            print(f"wrote {path}")
+        except ImportError as exc:
+            print(f"note: no plot ({exc})")
     return 0

@@ -27,7 +27,9 @@ Each control step, at the simulated state ``(q, v)``:
    ground the way those contact forces need ("contact-consistent" inverse dynamics).
 4. **Residual.** What the contacts cannot supply, ``τ_root - J_rootᵀ·f``, is the residual
    root wrench (the residual forces of OpenSim's RRA, Delp et al. 2007): applied on the
-   free joint in residual mode.
+   free joint in residual mode, penalised (the contacts carry all they can first, step 3)
+   and capped (:func:`capped_residual`: at most 1 BW); what the cap leaves changes the
+   root's acceleration as below.
    **Without residual** steps 3-4 are one whole-body least-squares problem instead (a
    contact-consistent inverse dynamics, as in the task-space QP controllers of humanoid
    robotics): unknowns are the changes ``x`` of the root and hinge accelerations from
@@ -76,6 +78,23 @@ SLIP_ACCELERATION = 0.05
 CONTACT_DAMPING = 60.0
 #: How many times the torques out of their motors' range are fixed and the rest re-solved.
 TORQUE_PASSES = 4
+#: Residual mode's bounds: the residual force at most this many body weights, its torque
+#: at most this many body weights times one metre.
+RESIDUAL_FORCE_CAP = 1.0
+RESIDUAL_TORQUE_CAP = 0.25
+
+
+def capped_residual(wrench: np.ndarray, weight: float) -> np.ndarray:
+    """The root wrench (6,) (force N, torque N·m) scaled down, force and torque
+    separately, to at most :data:`RESIDUAL_FORCE_CAP` ``weight`` (N) and
+    :data:`RESIDUAL_TORQUE_CAP` ``weight``·1 m: the residual assist stays bounded, and
+    what it cannot give changes the root's acceleration instead."""
+    out = np.array(wrench, dtype=float)
+    for part, cap in ((slice(0, 3), RESIDUAL_FORCE_CAP), (slice(3, 6), RESIDUAL_TORQUE_CAP)):
+        size = float(np.linalg.norm(out[part]))
+        if size > cap * weight:
+            out[part] *= cap * weight / size
+    return out
 
 
 @dataclass(frozen=True)
@@ -370,14 +389,16 @@ class TrackingController:
         root = self.layout.root_dofs
         if self.residual:
             force, contact = self.distribute(data, step, force)
-            residual = force[root].copy()
+            residual = capped_residual(force[root], self.layout.mass * self.gravity)
+            force[root] -= residual
         else:
             force, acc, residual, contact = self.balance(data, step, acc, force, slope)
-            # what the contacts still cannot give changes the root's acceleration
-            root_slope = slope[:, : root.size]
-            change = np.linalg.solve(root_slope[root], -force[root])
-            force += root_slope @ change
-            acc[root] += change
+        # what the contacts (and the capped residual) still cannot give changes the root's
+        # acceleration
+        root_slope = slope[:, : root.size]
+        change = np.linalg.solve(root_slope[root], -force[root])
+        force += root_slope @ change
+        acc[root] += change
         torque = force[self.layout.actuator_dofs]
         lo, hi = self.layout.ctrl_range.T
         ctrl = np.clip(torque / self.layout.gear, lo, hi)

@@ -17,6 +17,12 @@
 - **Followed reference**: how far the state the controller followed was moved from the
   clip to make it contact-consistent (the largest lift out of the floor and sideways
   balance shift, mm; see :mod:`skel2mjcf.tracking.reference`).
+- **Body groups**: the mean joint-position error of the trunk, legs, feet and arms
+  (:data:`BODY_GROUPS`).
+- **Ground reaction force**: the floor's force on each foot (talus, calcaneus, toes), in
+  body weights; per frame in ``grf.csv`` (:func:`write_grf_csv`).
+- **Diverged runs** (non-finite or runaway state) report ``diverged: true``,
+  ``metrics_valid: false`` and null for every measured value.
 - **Saturation**: share of motor-steps whose torque exceeded the motor (%), per saturated
   motor its share, peak torque and strength; the most loaded motors (95th percentile of
   the asked torque over the strength).
@@ -28,6 +34,23 @@ import numpy as np
 
 from skel2mjcf.skeleton import JOINT_NAMES
 from skel2mjcf.tracking.tracker import PELVIS, TrackingResult
+
+#: The SKEL bodies of each body group of the per-group errors.
+BODY_GROUPS = {
+    "trunk": ("pelvis", "lumbar_body", "thorax", "head"),
+    "legs": ("femur_r", "tibia_r", "femur_l", "tibia_l"),
+    "feet": ("talus_r", "calcn_r", "toes_r", "talus_l", "calcn_l", "toes_l"),
+    "arms": ("scapula_r", "humerus_r", "ulna_r", "radius_r", "hand_r",
+             "scapula_l", "humerus_l", "ulna_l", "radius_l", "hand_l"),
+}  # fmt: skip
+#: The keys of ``report.json`` that a diverged run reports as null: its numbers mean nothing.
+MEASURED_KEYS = (
+    "mean_joint_error_mm", "max_joint_error_mm", "root_position_error_mm",
+    "group_mean_error_mm", "residual_force_mean_pct_bw", "residual_force_max_pct_bw",
+    "residual_torque_Nm", "unmet_root_force_pct_bw", "foot_skating_mm",
+    "ground_force_bw", "saturation_pct", "saturated_motors", "most_loaded_motors",
+    "per_joint_mean_error_mm", "per_frame",
+)  # fmt: skip
 
 
 def _stats(values: np.ndarray, digits: int = 3) -> dict[str, float]:
@@ -50,11 +73,45 @@ def residual_force_pct_bw(result: TrackingResult) -> np.ndarray:
     return 100.0 * np.linalg.norm(result.residual[:, :3], axis=1) / (result.mass * result.gravity)
 
 
+def _pct_bw(result: TrackingResult, wrench: np.ndarray | None) -> np.ndarray:
+    """``|F| / (m·g)`` in % (T',) of root wrenches (T', 6); empty for None."""
+    if wrench is None:
+        return np.zeros(0)
+    return 100.0 * np.linalg.norm(wrench[:, :3], axis=1) / (result.mass * result.gravity)
+
+
 def frame_steps(result: TrackingResult) -> np.ndarray:
     """Indices of the simulated steps at the clip's frame times (for per-frame series)."""
     stride = 1.0 / (result.clip_fps * result.dt)
     count = int(np.floor((result.n_steps - 1) / stride + 1e-9)) + 1
     return np.minimum(np.round(np.arange(count) * stride).astype(int), result.n_steps - 1)
+
+
+def group_errors_mm(errors: np.ndarray) -> np.ndarray:
+    """Per step mean error (T, groups) of each :data:`BODY_GROUPS` group, from the per
+    joint errors (T, 24), mm."""
+    return np.stack([errors[:, [JOINT_NAMES.index(b) for b in bodies]].mean(axis=1)
+                     for bodies in BODY_GROUPS.values()], axis=1)  # fmt: skip
+
+
+def ground_force_bw(result: TrackingResult) -> np.ndarray:
+    """Per step vertical ground reaction force on the right and left foot (T, 2), in body
+    weights (zeros for a run without recorded forces)."""
+    if result.ground_force is None:
+        return np.zeros((result.n_steps, 2))
+    return result.ground_force[..., 2] / (result.mass * result.gravity)
+
+
+def write_grf_csv(result: TrackingResult, path) -> None:
+    """``grf.csv``: per clip frame, time (s) and the ground reaction force on each foot in
+    body weights (world x, y, z; MuJoCo z up)."""
+    frames = frame_steps(result)
+    force = (np.zeros((result.n_steps, 2, 3)) if result.ground_force is None
+             else result.ground_force) / (result.mass * result.gravity)  # fmt: skip
+    header = "time_s," + ",".join(f"{side}_{axis}_bw" for side in ("right", "left")
+                                  for axis in "xyz")  # fmt: skip
+    table = np.column_stack([frames * result.dt, force[frames].reshape(len(frames), 6)])
+    np.savetxt(path, table, delimiter=",", header=header, comments="", fmt="%.5f")
 
 
 def foot_skating_mm(result: TrackingResult) -> dict[str, float]:
@@ -83,12 +140,24 @@ def most_loaded_motors(result: TrackingResult, count: int = 10) -> dict[str, dic
 
 
 def tracking_report(result: TrackingResult) -> dict:
-    """The ``report.json`` dictionary of one run (see the module docstring for units)."""
+    """The ``report.json`` dictionary of one run (see the module docstring for units). A
+    diverged run's measured values (:data:`MEASURED_KEYS`) are null."""
+    report = _measured_report(result)
+    report["metrics_valid"] = not result.diverged
+    if result.diverged:
+        report.update(dict.fromkeys(MEASURED_KEYS))
+    return report
+
+
+def _measured_report(result: TrackingResult) -> dict:
     errors = joint_errors_mm(result)
     per_step = errors.mean(axis=1)
     pct = residual_force_pct_bw(result)
     applied = pct if result.residual_mode else np.zeros_like(pct)
     frames = frame_steps(result)
+    groups = group_errors_mm(errors)
+    grf = ground_force_bw(result)
+    offset = result.reference.root_offset if result.reference.root_offset is not None else 0.0
     seconds = (result.n_steps - 1) * result.dt
     duration = (result.reference.n_steps - 1) * result.dt
     torque_ratio = np.abs(result.torque) / result.gear
@@ -111,13 +180,11 @@ def tracking_report(result: TrackingResult) -> dict:
             np.linalg.norm(result.residual[:, 3:], axis=1) if result.residual_mode else np.zeros(0)
         ),
         "unmet_root_force_pct_bw": _stats(pct),
-        "reference_residual_force_pct_bw": _stats(
-            100.0
-            * np.linalg.norm(result.reference_residual[:, :3], axis=1)
-            / (result.mass * result.gravity)
-            if result.reference_residual is not None
-            else np.zeros(0)
+        "reference_residual_force_pct_bw": _stats(_pct_bw(result, result.reference_residual)),
+        "raw_reference_residual_force_pct_bw": _stats(
+            _pct_bw(result, result.raw_reference_residual)
         ),
+        "max_root_offset_mm": round(1000.0 * float(np.abs(offset).max(initial=0.0)), 2),
         "foot_skating_mm": foot_skating_mm(result),
         "followed_reference": {
             "max_lift_mm": round(1000.0 * float(result.reference.lift.max()), 2),
@@ -137,6 +204,26 @@ def tracking_report(result: TrackingResult) -> dict:
         "per_joint_mean_error_mm": {
             name: round(float(errors[:, j].mean()), 3) for j, name in enumerate(JOINT_NAMES)
         },
+        "group_mean_error_mm": {
+            name: round(float(value), 3)
+            for name, value in zip(BODY_GROUPS, groups.mean(axis=0), strict=True)
+        },
+        "ground_force_bw": {
+            "mean_total": round(float(grf.sum(axis=1).mean()), 4),
+            "peak_right": round(float(grf[:, 0].max(initial=0.0)), 4),
+            "peak_left": round(float(grf[:, 1].max(initial=0.0)), 4),
+        },
+        "controller": "greedy inverse dynamics"
+        if result.planner is None
+        else {
+            "predictive sampling": {
+                "samples": result.planner.samples,
+                "horizon_s": result.planner.horizon,
+                "knots": result.planner.knots,
+                "replan_steps": result.planner.replan_steps,
+                "noise_rad": result.planner.noise,
+            }
+        },
         "wall_time_s": round(result.wall_time, 3),
         "wall_time_per_motion_second": round(result.wall_time / max(seconds, result.dt), 3),
         "body_mass_kg": round(result.mass, 3),
@@ -153,5 +240,13 @@ def tracking_report(result: TrackingResult) -> dict:
             "joint_error_mm": [round(float(per_step[i]), 3) for i in frames],
             "root_error_mm": [round(float(errors[i, PELVIS]), 3) for i in frames],
             "residual_force_pct_bw": [round(float(applied[i]), 3) for i in frames],
+            "group_error_mm": {
+                name: [round(float(groups[i, k]), 3) for i in frames]
+                for k, name in enumerate(BODY_GROUPS)
+            },
+            "ground_force_bw": {
+                side: [round(float(grf[i, k]), 4) for i in frames]
+                for k, side in enumerate(("right", "left"))
+            },
         },
     }

@@ -1,4 +1,4 @@
-"""The reference a tracker follows: a clip resampled at the simulation timestep.
+"""The reference a tracker follows: a clip resampled at the simulation or control timestep.
 
 The clip's poses and translations (pelvis angles unwrapped along time) are interpolated
 with a cubic spline (C², so the reference accelerations the inverse dynamics needs are
@@ -82,6 +82,7 @@ class ReferenceMotion:
     frame_pos: np.ndarray
     frame_mat: np.ndarray
     clearance: np.ndarray
+    root_offset: np.ndarray | None = None
 
     @property
     def n_steps(self) -> int:
@@ -215,6 +216,8 @@ def reference_motion(
     dt: float,
     root_smoothing: float = 0.0,
     balance: bool = False,
+    root_offset: np.ndarray | None = None,
+    out_of_floor: bool = True,
 ) -> ReferenceMotion:
     """The reference of ``clip`` for the built model ``built`` (compiled as ``model``).
 
@@ -223,18 +226,28 @@ def reference_motion(
     point can dip and rebound within a few frames when the support passes from one foot to
     the other, a vertical acceleration of several g that no ground force can produce.
     ``balance`` shifts the followed root sideways so that its zero-moment point lies over
-    the planted feet (:mod:`skel2mjcf.tracking.balance`)."""
+    the planted feet (:mod:`skel2mjcf.tracking.balance`). ``root_offset`` (T, 3) m, MuJoCo
+    world, one row per step, moves the followed root further (the residual reduction of
+    :mod:`skel2mjcf.tracking.consistency`); with either the leg joints are re-solved so that
+    the feet keep the clip's poses. ``out_of_floor`` (default) makes the followed state
+    contact-consistent (:func:`toes_on_floor`, :func:`floor_lift`); without it the followed
+    state is the clip's own (before any smoothing, balance or offset).
+
+    This is the one reference pipeline of the package: the tracker and dm_control's
+    ``Track`` task (:mod:`skel2mjcf.dm_control.tasks.reference`) both follow it."""
     fine = spline_clip(clip, dt)
     qpos = built.mapping.qpos_from_skel(fine.poses, fine.trans)
-    toes = spline_clip(toes_on_floor(clip, built, model), dt)
+    toes = spline_clip(toes_on_floor(clip, built, model), dt) if out_of_floor else fine
     trans = np.array(fine.trans)
     if root_smoothing > 0:
         trans = gaussian_filter1d(trans, root_smoothing / dt, axis=0, mode="nearest")
-    lift = floor_lift(model, built.mapping.qpos_from_skel(toes.poses, trans), dt)
+    lift = np.zeros(len(trans))
+    if out_of_floor:
+        lift = floor_lift(model, built.mapping.qpos_from_skel(toes.poses, trans), dt)
     trans[:, 1] += lift  # SKEL y is up
     shift = np.zeros(len(trans))
+    followed = built.mapping.qpos_from_skel(toes.poses, trans)
     if balance:
-        followed = built.mapping.qpos_from_skel(toes.poses, trans)
         clearance = body_frames(model, followed)[2]
         zmp, factor = zero_moment_point(
             centre_of_mass(model, followed), dt, float(np.linalg.norm(model.opt.gravity))
@@ -242,6 +255,9 @@ def reference_motion(
         centres, supported = support_centres(model, followed, clearance, PLANTED_HEIGHT)
         shift = lateral_shift(zmp, factor, centres, supported, dt)
         trans[:, LATERAL_AXIS] += shift  # the MuJoCo and SKEL x axes coincide
+    if root_offset is not None:
+        trans += root_offset[:, [0, 2, 1]] * [1.0, 1.0, -1.0]  # MuJoCo (x, y, z) = SKEL (x, -z, y)
+    if balance or root_offset is not None:
         shifted = built.mapping.qpos_from_skel(toes.poses, trans)
         poses, _ = built.mapping.skel_from_qpos(keep_feet(model, built.mapping, shifted, followed))
         toes = toes.replace(poses=np.where(np.isin(np.arange(poses.shape[1]), LEG_POSE_DOFS),
@@ -250,5 +266,5 @@ def reference_motion(
     return ReferenceMotion(
         dt, lift, shift, np.asarray(fine.poses), np.asarray(fine.trans), trajectory.qpos,
         trajectory.qvel, trajectory.qacc, body_positions(model, qpos),
-        *body_frames(model, trajectory.qpos),
+        *body_frames(model, trajectory.qpos), root_offset,
     )  # fmt: skip

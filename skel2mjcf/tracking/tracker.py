@@ -3,13 +3,15 @@
 :func:`track` puts the model on a floor, starts it in the clip's first state and runs
 ``mj_step`` at the model timestep for the length of the clip, with the motors driven by
 :class:`~skel2mjcf.tracking.controller.TrackingController` (optionally helped by a residual
-root wrench). It stops early when the body falls (pelvis or head below
-``FALL_FRACTION`` of their reference height). Everything the metrics need is recorded.
+root wrench), or by the predictive sampler of :mod:`.mpc`. It stops early when the body
+falls (pelvis or head below ``FALL_FRACTION`` of their reference height) or the simulation
+diverges. Everything the metrics need is recorded.
 """
 
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import mujoco
@@ -18,9 +20,13 @@ import numpy as np
 from skel2mjcf.mjcf.scene import FLOOR_NAME
 from skel2mjcf.motion.clip import MotionClip
 from skel2mjcf.skeleton import JOINT_NAMES
+from skel2mjcf.tracking.balance import centre_of_mass
+from skel2mjcf.tracking.consistency import PASSES, root_correction
 from skel2mjcf.tracking.controller import CONTACT_HEIGHT, Gains, TrackingController
 from skel2mjcf.tracking.layout import ModelLayout
+from skel2mjcf.tracking.mpc import PlannerSettings, PredictiveSampler, nominal_controls
 from skel2mjcf.tracking.reference import ReferenceMotion, reference_motion
+from skel2mjcf.tracking.servo import servo_model
 
 #: A fall: pelvis or head height (MuJoCo z) below this fraction of its reference height.
 FALL_FRACTION = 0.5
@@ -32,6 +38,8 @@ REFERENCE_STRIDE = 5
 #: 0.02 s, whose contacts let a light toe box sink ~1 cm under the body weight at push-off.
 FLOOR_SOLREF = (0.005, 1.0)
 #: SKEL bodies of each foot (their floor contacts count for foot skating).
+#: A simulation whose generalized speed (m/s or rad/s) exceeds this has run away.
+RUNAWAY_SPEED = 200.0
 FOOT_BODIES = {side: tuple(JOINT_NAMES.index(f"{b}_{side}") for b in ("talus", "calcn", "toes"))
                for side in ("r", "l")}  # fmt: skip
 
@@ -45,8 +53,10 @@ class TrackingResult:
     contacts could not supply (world force N, local torque N·m: applied only when
     ``residual_mode``); ``torque`` (T, nu) N·m asked of the motors, ``saturated`` (T, nu)
     where that exceeded the motor; ``foot_slip`` (T, 2) mean horizontal speed (m/s) of the
-    right/left foot's floor contacts (NaN without contact); ``fall_step`` the step of the
-    fall or None; ``wall_time`` s.
+    right/left foot's floor contacts (NaN without contact); ``ground_force`` (T, 2, 3) N the
+    floor's force on the right/left foot (world frame); ``fall_step`` the step of the fall
+    (or of the divergence, ``diverged``) or None; ``planner`` the predictive sampler's
+    settings (None: the greedy controller); ``wall_time`` s.
     """
 
     reference: ReferenceMotion
@@ -69,6 +79,9 @@ class TrackingResult:
     source: str
     diverged: bool = False
     reference_residual: np.ndarray | None = None
+    ground_force: np.ndarray | None = None
+    planner: PlannerSettings | None = None
+    raw_reference_residual: np.ndarray | None = None
 
     @property
     def n_steps(self) -> int:
@@ -79,8 +92,8 @@ class TrackingResult:
         return self.reference.dt
 
 
-def scene_model(built, toe_contact: bool = True) -> tuple[mujoco.MjModel, int]:
-    """The built model on a floor plane (z = 0, default friction), and the floor geom id.
+def scene_spec(built, toe_contact: bool = True) -> mujoco.MjSpec:
+    """The built model's spec on a floor plane (z = 0, default friction).
 
     The floor reports contacts from :data:`CONTACT_HEIGHT` away (its ``gap``: such contacts
     exert no force until the geoms touch, MuJoCo ≥ 3.9 semantics), so that the controller
@@ -97,12 +110,17 @@ def scene_model(built, toe_contact: bool = True) -> tuple[mujoco.MjModel, int]:
     floor.gap = CONTACT_HEIGHT
     floor.priority = 1  # its contact parameters win over the body geoms'
     floor.solref = FLOOR_SOLREF
-    model = spec.compile()
     if not toe_contact:
         for side in ("r", "l"):
-            toes = np.flatnonzero(model.geom_bodyid == model.body(f"toes_{side}").id)
-            model.geom_contype[toes] = 0
-            model.geom_conaffinity[toes] = 0
+            for geom in spec.body(f"toes_{side}").geoms:
+                geom.contype = 0
+                geom.conaffinity = 0
+    return spec
+
+
+def scene_model(built, toe_contact: bool = True) -> tuple[mujoco.MjModel, int]:
+    """The compiled :func:`scene_spec` and its floor geom id."""
+    model = scene_spec(built, toe_contact).compile()
     return model, int(model.geom(FLOOR_NAME).id)
 
 
@@ -125,12 +143,42 @@ def foot_slip_speeds(model: mujoco.MjModel, data: mujoco.MjData, floor: int) -> 
     return np.array([np.mean(speeds[s]) if speeds[s] else np.nan for s in ("r", "l")])
 
 
+def foot_ground_forces(model: mujoco.MjModel, data: mujoco.MjData, floor: int) -> np.ndarray:
+    """Ground reaction force (2, 3) N, world frame, on the right and left foot (its talus,
+    calcaneus and toes): the sum of the floor's contact forces on them in the step that
+    ``mj_step2`` (or ``mj_forward``) last solved."""
+    out = np.zeros((2, 3))
+    side_of = {model.body(JOINT_NAMES[j]).id: k for k, joints in enumerate(FOOT_BODIES.values())
+               for j in joints}  # fmt: skip
+    local = np.zeros(6)
+    for index, contact in enumerate(data.contact[: data.ncon]):
+        if floor not in (contact.geom1, contact.geom2) or contact.efc_address < 0:
+            continue
+        other = contact.geom2 if contact.geom1 == floor else contact.geom1
+        side = side_of.get(int(model.geom_bodyid[other]))
+        if side is None:
+            continue
+        mujoco.mj_contactForce(model, data, index, local)
+        force = contact.frame.reshape(3, 3).T @ local[:3]  # on geom2, from geom1
+        out[side] += force if contact.geom1 == floor else -force
+    return out
+
+
 def _fallen(body_pos: np.ndarray, reference_pos: np.ndarray) -> bool:
-    """Pelvis or head below FALL_FRACTION of the reference, or the simulation diverged."""
-    if not np.all(np.isfinite(body_pos)):
-        return True
+    """Pelvis or head below FALL_FRACTION of the reference."""
     heights = body_pos[[PELVIS, HEAD], 2]
     return bool(np.any(heights < FALL_FRACTION * reference_pos[[PELVIS, HEAD], 2]))
+
+
+def _diverged(data: mujoco.MjData) -> bool:
+    """A non-finite or runaway state (a speed above :data:`RUNAWAY_SPEED`), or MuJoCo
+    having reset a bad acceleration."""
+    state = np.concatenate([data.qpos, data.qvel])
+    return bool(
+        not np.all(np.isfinite(state))
+        or np.max(np.abs(data.qvel)) > RUNAWAY_SPEED
+        or data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number
+    )
 
 
 def reference_residual(
@@ -151,6 +199,44 @@ def reference_residual(
     return out
 
 
+def reference_torques(model: mujoco.MjModel, controller: TrackingController) -> np.ndarray:
+    """Motor torques (T, nu) N·m of ``controller`` (no residual) at each followed reference
+    state, within the motors' strength: the feed-forward of the planner's nominal plan."""
+    data = mujoco.MjData(model)
+    reference, layout = controller.reference, controller.layout
+    out = np.zeros((reference.n_steps, model.nu))
+    for i in range(reference.n_steps):
+        data.qpos[:] = reference.qpos[i]
+        data.qvel[:] = reference.qvel[i]
+        mujoco.mj_step1(model, data)
+        out[i] = controller(data, i).torque
+    lo, hi = (layout.ctrl_range * layout.gear[:, None]).T
+    return np.clip(out, lo, hi)
+
+
+class _Planned:
+    """Drives the servo plant with the predictive sampler's plan (see :mod:`.mpc`)."""
+
+    def __init__(self, built, model, layout, reference, controller, toe_contact, settings):
+        self.servo = servo_model(scene_spec(built, toe_contact), model)
+        nominal = nominal_controls(self.servo, layout, reference,
+                                   reference_torques(model, controller))  # fmt: skip
+        com = centre_of_mass(model, reference.qpos)
+        self.sampler = PredictiveSampler(self.servo, reference, layout.body_ids, com, nominal,
+                                         settings)  # fmt: skip
+        self.replan = settings.replan_steps
+        self.plan = nominal[: self.replan]
+
+    def __call__(self, data: mujoco.MjData, step: int) -> np.ndarray:
+        """Sets the servo controls for reference step ``step``; returns the torques the
+        servos ask for (nu,) N·m (before their strength limit)."""
+        if step % self.replan == 0:
+            self.plan = self.sampler.plan(data, step)
+        data.ctrl[:] = self.plan[step % self.replan]
+        servo = self.servo
+        return servo.kp * (data.ctrl - data.actuator_length) - servo.kd * data.actuator_velocity
+
+
 def track(
     clip: MotionClip,
     built,
@@ -161,14 +247,26 @@ def track(
     toe_contact: bool = True,
     root_smoothing: float = 0.0,
     balance: bool | None = None,
+    planner: PlannerSettings | None = None,
+    consistent: bool = False,
+    progress: Callable[[str], None] | None = None,
 ) -> TrackingResult:
     """Track ``clip`` with ``built`` (a :class:`skel2mjcf.mjcf.BuiltModel`, free root,
-    motor actuators) on a floor; ``residual`` applies the residual root wrench;
+    motor actuators) on a floor; ``residual`` applies the (capped) residual root wrench;
     ``duration`` (s) tracks only the clip's beginning; ``toe_contact`` lets the toe boxes
     touch the floor (see :func:`scene_model`); ``root_smoothing`` (s) low-passes the
     followed root translation and ``balance`` (default: on without residual) shifts it
     sideways over the planted feet (see
-    :func:`~skel2mjcf.tracking.reference.reference_motion`)."""
+    :func:`~skel2mjcf.tracking.reference.reference_motion`). ``planner`` replaces the greedy
+    inverse-dynamics controller by predictive sampling over servo rollouts (:mod:`.mpc`;
+    no residual). ``consistent`` first changes the followed root path so that the
+    reference's own residual falls (:mod:`.consistency`). ``progress`` gets one line per
+    simulated second.
+
+    A run stops at a fall, or when the simulation diverges (non-finite or runaway state,
+    :func:`_diverged`): ``diverged`` is then set and its metrics are not to be used."""
+    if planner is not None and residual:
+        raise ValueError("the planner tracks without residual: pass residual=False")
     start = time.perf_counter()
     model, floor = scene_model(built, toe_contact)
     layout = ModelLayout.from_model(model, built.mapping)
@@ -180,42 +278,70 @@ def track(
     reference = reference_motion(clip, built, model, model.opt.timestep, root_smoothing, balance)
     controller = TrackingController(model, layout, reference, floor, gains, residual)
     clip_residual = reference_residual(model, controller, REFERENCE_STRIDE)
-    data = mujoco.MjData(model)
+    raw_residual = clip_residual
+    offset = np.zeros((reference.n_steps, 3))
+    for _ in range(PASSES if consistent else 0):
+        times = np.arange(0, reference.n_steps, REFERENCE_STRIDE) * reference.dt
+        offset += root_correction(clip_residual[:, :3], times, layout.mass, controller.gravity,
+                                  reference.dt, reference.n_steps)  # fmt: skip
+        reference = reference_motion(clip, built, model, model.opt.timestep, root_smoothing,
+                                     balance, offset)  # fmt: skip
+        controller = TrackingController(model, layout, reference, floor, gains, residual)
+        clip_residual = reference_residual(model, controller, REFERENCE_STRIDE)
+    planned = None
+    plant = model
+    if planner is not None:
+        planned = _Planned(built, model, layout, reference, controller, toe_contact, planner)
+        plant = planned.servo.model
+    data = mujoco.MjData(plant)
     data.qpos[:] = reference.qpos[0]
     data.qvel[:] = reference.qvel[0]
     n = reference.n_steps
     body_pos = np.zeros((n, len(JOINT_NAMES), 3))
     rows = {"residual": np.zeros((n, 6)), "torque": np.zeros((n, model.nu)),
-            "slip": np.full((n, 2), np.nan), "contact": np.zeros((n, 3))}  # fmt: skip
+            "slip": np.full((n, 2), np.nan), "contact": np.zeros((n, 3)),
+            "grf": np.zeros((n, 2, 3))}  # fmt: skip
     qpos = np.zeros((n, model.nq))
     fall_step = None
     diverged = False
     steps = n
+    per_second = round(1.0 / reference.dt)
     for i in range(n):
-        mujoco.mj_step1(model, data)
+        mujoco.mj_step1(plant, data)
+        if _diverged(data):
+            diverged, fall_step, steps = True, max(i - 1, 0), max(i, 1)
+            break
         body_pos[i] = data.xpos[layout.body_ids]
         qpos[i] = data.qpos
-        rows["slip"][i] = foot_slip_speeds(model, data, floor)
+        rows["slip"][i] = foot_slip_speeds(plant, data, floor)
+        if progress is not None and i and i % per_second == 0:
+            error = 1000 * np.linalg.norm(body_pos[i] - reference.body_pos[i], axis=1).mean()
+            wall = time.perf_counter() - start
+            progress(f"{clip.source}: {i * reference.dt:.1f}/{(n - 1) * reference.dt:.1f} s, "
+                     f"joint error {error:.0f} mm, {wall:.0f} s wall")  # fmt: skip
         if _fallen(body_pos[i], reference.body_pos[i]):
             fall_step, steps = i, i + 1
             break
         if i == n - 1:
             break
-        command = controller(data, i)
-        data.ctrl[:] = command.ctrl
-        data.qfrc_applied[layout.root_dofs] = command.residual if residual else 0.0
-        rows["residual"][i] = command.residual
-        rows["torque"][i] = command.torque
-        rows["contact"][i] = command.contact_force
-        mujoco.mj_step2(model, data)
-        if data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number:  # MuJoCo reset the state
-            diverged = True
-            fall_step, steps = i, i + 1
-            break
+        if planned is not None:
+            rows["torque"][i] = planned(data, i)
+        else:
+            command = controller(data, i)
+            data.ctrl[:] = command.ctrl
+            data.qfrc_applied[layout.root_dofs] = command.residual if residual else 0.0
+            rows["residual"][i] = command.residual
+            rows["torque"][i] = command.torque
+            rows["contact"][i] = command.contact_force
+        mujoco.mj_step2(plant, data)
+        rows["grf"][i] = foot_ground_forces(plant, data, floor)
     # the last recorded state has no command of its own: repeat the previous one
     if steps > 1:
-        for key in ("residual", "torque", "contact"):
+        for key in ("residual", "torque", "contact", "grf"):
             rows[key][steps - 1] = rows[key][steps - 2]
+    if planned is not None:
+        planned.sampler.close()
+        rows["contact"] = rows["grf"].sum(axis=1)
     torque = rows["torque"][:steps]
     ratio = torque / layout.gear
     saturated = (ratio < layout.ctrl_range[:, 0]) | (ratio > layout.ctrl_range[:, 1])
@@ -225,5 +351,5 @@ def track(
         rows["slip"][:steps], rows["contact"][:steps], residual, fall_step, layout.mass,
         float(np.linalg.norm(model.opt.gravity)), names, layout.gear,
         time.perf_counter() - start, controller.gains, clip.fps, clip.source, diverged,
-        clip_residual,
+        clip_residual, rows["grf"][:steps], planner, raw_residual,
     )  # fmt: skip

@@ -1,11 +1,13 @@
 """A SKEL motion clip as a reference trajectory of one walker, at the control rate.
 
-The clip is resampled to ``1/dt`` Hz, turned into the walker's kinematic-model ``qpos``
-with the pose mapping (coupled slides exact), optionally lifted so its lowest collision
-point over the whole clip touches the floor, and posed with ``mj_kinematics`` on a
-separate ``MjData`` to get the reference body poses, centre of mass and appendages.
-Velocities are the motion module's central differences on the configuration manifold
-(:func:`skel2mjcf.motion.replay.differentiate`).
+The trajectory is the tracker's reference
+(:func:`skel2mjcf.tracking.reference.reference_motion`, the package's one reference
+pipeline): the clip interpolated by cubic splines at ``1/dt`` Hz, mapped to the walker's
+kinematic-model ``qpos`` (coupled slides exact), kept out of the floor (toes bent and the
+body lifted where a collision geom would sink in) or raised by a fixed height, with
+velocities by central differences on the configuration manifold. Each state is posed with
+``mj_kinematics`` on a separate ``MjData`` for the reference body poses, centre of mass and
+appendages.
 """
 
 from __future__ import annotations
@@ -17,9 +19,8 @@ import numpy as np
 
 from skel2mjcf.dm_control.walker import SkelWalker
 from skel2mjcf.mjcf.kinematic_tree import FREE_JOINT_NAME
-from skel2mjcf.mjcf.scene import lowest_collision_z
 from skel2mjcf.motion import MotionClip
-from skel2mjcf.motion.replay import differentiate
+from skel2mjcf.tracking.reference import reference_motion
 
 
 @dataclass(frozen=True)
@@ -56,19 +57,18 @@ def reference_trajectory(
 ) -> ReferenceTrajectory:
     """The reference of ``clip`` for ``walker`` every ``dt`` seconds.
 
-    ``height_offset``: metres added to the root height, or ``'auto'`` to put the clip's
-    lowest collision point (over all frames) on z = 0.
+    ``height_offset``: ``'auto'`` keeps every collision geom out of the floor frame by
+    frame, as the tracker does; a number of metres raises the clip's own root path by that
+    much instead.
     """
     model = walker.kinematic_model
-    clip = clip.resampled(1.0 / dt)
-    qpos = walker.mapping.qpos_from_skel(clip.poses, clip.trans)
-    free = model.joint(FREE_JOINT_NAME).qposadr[0]
-    if height_offset == "auto":
-        height_offset = -min(lowest_collision_z(model, q) for q in qpos)
-    elif isinstance(height_offset, str):
+    if isinstance(height_offset, str) and height_offset != "auto":
         raise ValueError(f"height_offset={height_offset!r}: expected a number or 'auto'")
-    qpos[:, free + 2] += float(height_offset)
-    qvel, _ = differentiate(model, qpos, 1.0 / dt)
+    auto = height_offset == "auto"
+    reference = reference_motion(clip, walker, model, dt, out_of_floor=auto)
+    qpos, qvel = np.array(reference.qpos), reference.qvel
+    if not auto:
+        qpos[:, model.joint(FREE_JOINT_NAME).qposadr[0] + 2] += float(height_offset)
 
     bodies = [model.body(b.name).id for b in walker.skel_bodies]
     appendage_ids = [model.body(b.name).id for b in walker.end_effectors + (walker.head,)]

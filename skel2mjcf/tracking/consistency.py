@@ -1,0 +1,64 @@
+"""Residual reduction: a root path that the floor can carry (after OpenSim's RRA).
+
+A clip whose centre of mass accelerates in ways no ground reaction can produce (a synthetic
+or retargeted walk, IK noise) asks the tracker for a residual force on the root, the
+reference's own residual ``F(t)`` (:func:`~skel2mjcf.tracking.tracker.reference_residual`:
+the root force the floor's contacts, unilateral and within friction, cannot supply at the
+followed reference state; the bodies the reference has on the floor are its contact
+phases). As the Residual Reduction Algorithm does with the trunk (Delp et al. 2007,
+"OpenSim: open-source software to create and analyze dynamic simulations of movement"),
+the root path is changed so that this residual falls: a root offset ``Δ(t)`` changes the
+force the root needs by ``m·Δ̈``, so :func:`root_correction` finds the smooth horizontal
+``Δ`` that cancels the horizontal residual, ``Δ̈ ≈ -F/m``, by sparse least squares over the
+whole clip, kept small (:data:`OFFSET_COST`). Each step's residual enters clipped to
+:data:`RESIDUAL_CLIP` body weights, so the impulsive spikes at a change of support foot do
+not throw the path about, and the correction is repeated on what is left (:data:`PASSES`
+times), the followed reference rebuilt each time with the feet kept where the clip puts
+them. The vertical residual is left alone: lowering or raising the root would have to bend
+the nearly straight stance knee, where the inverse kinematics that keeps the feet is
+singular.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse
+import scipy.sparse.linalg
+
+from skel2mjcf.tracking.balance import second_difference
+
+#: Least-squares weights relative to the acceleration error (m/s²): an offset of 6 cm costs
+#: as much as 1 m/s² of residual acceleration left.
+OFFSET_COST = (1.0 / 0.06) ** 2
+#: How many times the residual is measured and corrected.
+PASSES = 3
+#: Each step's residual force enters the correction clipped to this many body weights.
+RESIDUAL_CLIP = 0.3
+
+
+def root_correction(
+    residual_force: np.ndarray,
+    times: np.ndarray,
+    mass: float,
+    gravity: float,
+    dt: float,
+    n: int,
+) -> np.ndarray:
+    """The smooth horizontal root offset Δ (n, 3) m, MuJoCo world (z: 0), every ``dt`` s,
+    minimising ``Σ |Δ̈ + F/m|² + OFFSET_COST·|Δ|²`` for the horizontal residual force ``F``
+    (T', 3) N measured at ``times`` (T',) s (clipped to :data:`RESIDUAL_CLIP` body weights,
+    linearly interpolated to every step); ``mass`` kg, ``gravity`` m/s²."""
+    if n < 3:
+        return np.zeros((n, 3))
+    force = np.array(residual_force, dtype=float)
+    force[:, 2] = 0.0
+    size = np.linalg.norm(force, axis=1, keepdims=True)
+    limit = RESIDUAL_CLIP * mass * gravity
+    force *= np.minimum(1.0, limit / np.maximum(size, 1e-12))
+    grid = np.arange(n) * dt
+    target = -np.stack([np.interp(grid, times, force[:, k]) for k in range(3)], axis=1)
+    second = second_difference(n, dt)
+    lhs = scipy.sparse.vstack([second, np.sqrt(OFFSET_COST) * scipy.sparse.identity(n)]).tocsc()
+    normal = (lhs.T @ lhs).tocsc()
+    rhs = lhs.T @ np.vstack([target / mass, np.zeros((n, 3))])
+    return np.stack([scipy.sparse.linalg.spsolve(normal, rhs[:, k]) for k in range(3)], axis=1)
