@@ -179,3 +179,28 @@ def test_track_refuses_a_clip_of_another_body(model) -> None:
         Track(SkelWalker(built=model), clip.replace(betas=np.full(10, 0.5)))
     with pytest.raises(ValueError, match="female"):
         Track(SkelWalker(built=model), clip.replace(gender="female"))
+
+
+def test_track_follows_the_trackers_reference(model) -> None:
+    """One reference pipeline: the Track task's states are those the physics tracker
+    follows for the same clip at the same rate (cubic splines, out of the floor), and a
+    numeric height offset raises the clip's own root path instead."""
+    from skel2mjcf.tracking.reference import reference_motion
+
+    walker = SkelWalker(built=model)
+    clip = swing_clip()
+    task = Track(walker, clip)
+    dt = task.control_timestep
+    expected = reference_motion(clip, walker, walker.kinematic_model, dt)
+    np.testing.assert_allclose(task.reference.qpos, expected.qpos, atol=1e-12)
+    np.testing.assert_allclose(task.reference.qvel, expected.qvel, atol=1e-9)
+    raised = Track(SkelWalker(built=model), clip, height_offset=0.1).reference
+    own = walker.mapping.qpos_from_skel(*_spline(clip, dt))
+    np.testing.assert_allclose(raised.qpos[:, 2], own[:, 2] + 0.1, atol=1e-12)
+
+
+def _spline(clip: MotionClip, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    from skel2mjcf.tracking.reference import spline_clip
+
+    fine = spline_clip(clip, dt)
+    return fine.poses, fine.trans

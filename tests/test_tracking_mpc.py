@@ -40,6 +40,21 @@ def test_sampling_beats_its_own_nominal_plan() -> None:
     assert planned["residual_force_mean_pct_bw"] == 0.0  # no external force
 
 
+def test_greedy_lead_reproduces_the_greedy_controller() -> None:
+    """A nominal plan led by the greedy controller's own prediction (``lead``, no noise)
+    tracks about as the greedy controller does, and far better than the reference-led
+    nominal plan (measured over 0.25 s: 25.0 mm, greedy 22.6 mm, reference-led 39.7 mm)."""
+
+    def error(**settings) -> float:
+        planner = PlannerSettings(samples=2, noise=0.0, **settings) if settings else None
+        return tracking_report(track(walk(), walk_body(), residual=False, duration=0.25,
+                                     planner=planner))["mean_joint_error_mm"]  # fmt: skip
+
+    greedy, led, plain = error(), error(lead=30), error(lead=0)
+    assert led < 1.2 * greedy
+    assert led < 0.75 * plain
+
+
 def test_standing_ground_forces_carry_the_body_weight() -> None:
     """Quiet stance: the floor's force on the two feet adds up to the body weight and is
     shared between them (the stand keyframe is nearly symmetric)."""

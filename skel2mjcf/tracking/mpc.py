@@ -51,7 +51,8 @@ class PlannerSettings:
     Gaussian noise of ``noise`` rad on the servos of the joints whose names start with one
     of ``perturbed`` (None: all); ``temperature`` > 0 averages the samples with weights
     ``exp(-(cost - best)/(temperature·(median - best)))`` (MPPI-like) instead of keeping
-    the best one; ``threads`` rollout threads; ``seed`` of the noise."""
+    the best one; ``lead`` steps of each nominal plan follow the greedy controller's own
+    prediction (0: the reference's); ``threads`` rollout threads; ``seed`` of the noise."""
 
     samples: int = 32
     horizon: float = 0.2
@@ -61,12 +62,15 @@ class PlannerSettings:
     threads: int = 2
     seed: int = 0
     temperature: float = 0.3
+    lead: int = 0
     perturbed: tuple[str, ...] | None = PERTURBED_JOINTS
 
     def __post_init__(self) -> None:
         for name in ("samples", "knots", "replan_steps", "threads"):
             if getattr(self, name) < (2 if name in ("samples", "knots") else 1):
                 raise ValueError(f"planner {name} too small: {getattr(self, name)}")
+        if self.lead < 0:
+            raise ValueError(f"planner lead must be >= 0, got {self.lead}")
         if not self.horizon > 0 or self.noise < 0:
             raise ValueError(f"planner horizon must be > 0 and noise >= 0: {self}")
 
@@ -134,9 +138,10 @@ class PredictiveSampler:
         return np.stack([np.interp(times, self.knot_times, self.best[:, a])
                          for a in range(self.best.shape[1])], axis=1)  # fmt: skip
 
-    def plan(self, data: mujoco.MjData, step: int) -> np.ndarray:
+    def plan(self, data: mujoco.MjData, step: int, lead: np.ndarray | None = None) -> np.ndarray:
         """Servo controls (replan_steps, nu) from reference step ``step``, the plant in
-        ``data`` (its state after ``mj_step1`` or before a step)."""
+        ``data`` (its state after ``mj_step1`` or before a step); ``lead`` (k, nu), if
+        given, replaces the first k steps of the nominal plan."""
         s, model = self.settings, self.servo.model
         self.best = self._shifted_best(data.time - self._time) if step else self.best
         self._time = data.time
@@ -144,7 +149,10 @@ class PredictiveSampler:
         knots[1:] += self.noise_scale * self.rng.standard_normal(knots[1:].shape)
         perturbation = self._spline(knots)
         frames = np.minimum(step + np.arange(self.steps), len(self.nominal) - 1)
-        controls = self.nominal[frames][None] + perturbation
+        nominal = self.nominal[frames]
+        if lead is not None:
+            nominal[: len(lead)] = lead[: self.steps]
+        controls = nominal[None] + perturbation
         mujoco.mj_getState(model, data, self.state, self.spec)
         self.runner.rollout([model], self.datas, self.state[None], controls,
                             state=self.out_state, sensordata=self.out_sensor)  # fmt: skip
@@ -158,7 +166,7 @@ class PredictiveSampler:
             self.best = np.tensordot(weight / weight.sum(), knots, axes=1)
         else:
             self.best = knots[best]
-        return self.nominal[frames[: s.replan_steps]] + self._spline(self.best)[: s.replan_steps]
+        return nominal[: s.replan_steps] + self._spline(self.best)[: s.replan_steps]
 
     def cost(self, sensordata: np.ndarray, frames: np.ndarray) -> np.ndarray:
         """Tracking cost (samples,) of rollouts' sensor data (samples, steps, 75) against the

@@ -215,7 +215,10 @@ def reference_torques(model: mujoco.MjModel, controller: TrackingController) -> 
 
 
 class _Planned:
-    """Drives the servo plant with the predictive sampler's plan (see :mod:`.mpc`)."""
+    """Drives the servo plant with the predictive sampler's plan (see :mod:`.mpc`). With
+    ``settings.lead`` the first ``lead`` steps of each nominal plan are the greedy
+    controller's own prediction: it is run forward on the motor model from the plant's
+    state, and the servo controls that reproduce its states and torques lead the plan."""
 
     def __init__(self, built, model, layout, reference, controller, toe_contact, settings):
         self.servo = servo_model(scene_spec(built, toe_contact), model)
@@ -224,14 +227,34 @@ class _Planned:
         com = centre_of_mass(model, reference.qpos)
         self.sampler = PredictiveSampler(self.servo, reference, layout.body_ids, com, nominal,
                                          settings)  # fmt: skip
-        self.replan = settings.replan_steps
+        self.replan, self.lead = settings.replan_steps, settings.lead
         self.plan = nominal[: self.replan]
+        self.model, self.controller, self.layout = model, controller, layout
+        self.shadow = mujoco.MjData(model)
+        self.hinges = model.jnt_qposadr[model.actuator_trnid[:, 0]]
+        self.limits = (layout.ctrl_range * layout.gear[:, None]).T
+
+    def greedy_prediction(self, data: mujoco.MjData, step: int) -> np.ndarray:
+        """Servo controls (lead, nu) along the greedy controller's run from ``data``."""
+        shadow, servo, last = self.shadow, self.servo, self.controller.reference.n_steps - 1
+        shadow.qpos[:], shadow.qvel[:], shadow.time = data.qpos, data.qvel, data.time
+        out = np.zeros((self.lead, self.model.nu))
+        for j in range(self.lead):
+            mujoco.mj_step1(self.model, shadow)
+            command = self.controller(shadow, min(step + j, last))
+            torque = np.clip(command.torque, *self.limits)
+            velocity = shadow.qvel[self.layout.actuator_dofs]
+            out[j] = shadow.qpos[self.hinges] + (torque + servo.kd * velocity) / servo.kp
+            shadow.ctrl[:] = command.ctrl
+            mujoco.mj_step2(self.model, shadow)
+        return out
 
     def __call__(self, data: mujoco.MjData, step: int) -> np.ndarray:
         """Sets the servo controls for reference step ``step``; returns the torques the
         servos ask for (nu,) N·m (before their strength limit)."""
         if step % self.replan == 0:
-            self.plan = self.sampler.plan(data, step)
+            lead = self.greedy_prediction(data, step) if self.lead else None
+            self.plan = self.sampler.plan(data, step, lead)
         data.ctrl[:] = self.plan[step % self.replan]
         servo = self.servo
         return servo.kp * (data.ctrl - data.actuator_length) - servo.kd * data.actuator_velocity
