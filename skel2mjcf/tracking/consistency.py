@@ -31,7 +31,7 @@ from skel2mjcf.tracking.balance import second_difference
 #: as much as 1 m/s² of residual acceleration left.
 OFFSET_COST = (1.0 / 0.06) ** 2
 #: How many times the residual is measured and corrected.
-PASSES = 3
+PASSES = 5
 #: Each step's residual force enters the correction clipped to this many body weights.
 RESIDUAL_CLIP = 0.3
 
