@@ -16,6 +16,10 @@ from skel2mjcf import __version__
 
 #: Subcommand name -> (module, one-line help).
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
+    "convert": (
+        "skel2mjcf.convert.command",
+        "fit an OpenSim motion (.mot/.sto + .osim) to SKEL and write a SKEL clip",
+    ),
     "render": ("skel2mjcf.render_command", "PNG pictures of a generated body in given poses"),
     "track": (
         "skel2mjcf.tracking.command",

@@ -489,6 +489,39 @@ class SkelReference:
             )
         return trans
 
+    def world_dof_axes(
+        self, betas: np.ndarray, poses: np.ndarray, joint_transforms: np.ndarray | None = None
+    ) -> np.ndarray:
+        """Each DOF's rotation axis in the posed world frame (B, 46, 3), not normalised.
+
+        ``d(joint orientation)/dq_k`` as an angular velocity: for DOF ``k`` of joint ``j``
+        with axes ``b_i = M_j·a_i``, ``ω_k = G_parent(j) · R(b_n, q_n)···R(b_{k+1},
+        q_{k+1}) · b_k`` (the later DOFs of the joint are applied after it). The basis of
+        analytic Jacobians of joint orientations and positions. ``joint_transforms``: the
+        ``G`` of :meth:`forward` for these poses, when already computed.
+        """
+        poses = _as_batch("poses", poses, NUM_DOFS, None)
+        state = self.shape_state(self._betas(betas, poses.shape[0]))
+        glob = joint_transforms
+        if glob is None:
+            glob = self.global_transforms(
+                self.local_rotations(state, poses), self.local_translations(state, poses)
+            )
+        axes = np.broadcast_to(
+            np.einsum("bkij,kj->bki", state.joint_frames[:, DOF_JOINT], DOF_AXIS_LOCAL),
+            poses.shape + (3,),
+        )
+        out = np.empty(poses.shape + (3,))
+        for joint, dofs in enumerate(JOINT_DOFS):
+            parent = self.parents[joint]
+            after = np.broadcast_to(
+                np.eye(3) if parent < 0 else glob[:, parent, :3, :3], (poses.shape[0], 3, 3)
+            )
+            for k in reversed(dofs):
+                out[:, k] = np.einsum("bij,bj->bi", after, axes[:, k])
+                after = after @ axis_angle_rotation(axes[:, k], poses[:, k])
+        return out
+
     def global_transforms(self, rot: np.ndarray, trans: np.ndarray) -> np.ndarray:
         """Chain the local transforms down the tree: ``G_i = G_parent(i) · G_local_i``."""
         local = np.zeros(rot.shape[:2] + (4, 4))

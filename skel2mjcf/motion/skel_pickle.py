@@ -156,11 +156,14 @@ def read_skel_motion(
     return clip
 
 
-def write_skel_motion(clip: MotionClip, path: str | os.PathLike) -> Path:
+def write_skel_motion(
+    clip: MotionClip, path: str | os.PathLike, extra: Mapping[str, Any] | None = None
+) -> Path:
     """Write ``clip`` as a SKEL motion file: ``.npz`` (compressed) or ``.pkl``.
 
     Keys: ``poses``, ``trans``, ``betas``, ``fps`` and, when known, ``gender``; the same
     layout the aligner writes, readable by :func:`read_skel_motion` and by plain numpy.
+    ``extra`` adds keys (e.g. the subject's ``mass`` in kg), which readers ignore.
     """
     path = Path(path)
     if path.suffix not in SUFFIXES:
@@ -173,6 +176,7 @@ def write_skel_motion(clip: MotionClip, path: str | os.PathLike) -> Path:
     }
     if clip.gender is not None:
         data["gender"] = clip.gender
+    data.update(extra or {})
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".tmp")
     with open(tmp, "wb") as handle:

@@ -17,7 +17,7 @@ import json
 import os
 import sys
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
 
@@ -26,9 +26,11 @@ import numpy as np
 from skel2mjcf.betas_io import BetasError, load_betas
 from skel2mjcf.bundled import demo_walk_path
 from skel2mjcf.cli_args import add_model_dir_argument
+from skel2mjcf.convert.command import add_conversion_arguments, options_from_args
+from skel2mjcf.convert.pipeline import ConversionOptions, load_clip_for_tracking
 from skel2mjcf.model import GENDERS, ModelFileError
 from skel2mjcf.model_source import load_model
-from skel2mjcf.motion import MotionFileError, read_motion
+from skel2mjcf.motion import MotionFileError
 from skel2mjcf.tracking.controller import Gains
 
 DEMO_CLIP = demo_walk_path()
@@ -54,6 +56,7 @@ class Job:
     root_smoothing: float
     plot: bool
     video: bool
+    conversion: ConversionOptions = field(default_factory=ConversionOptions)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -93,6 +96,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--root-smoothing", type=float, default=0.0, metavar="S",
         help="low-pass the followed root translation over S seconds (0: off)",
     )  # fmt: skip
+    add_conversion_arguments(parser, body=False)
 
 
 class InputError(ValueError):
@@ -131,6 +135,10 @@ def make_jobs(args: argparse.Namespace) -> list[Job]:
     if args.model_dir is not None and not Path(args.model_dir).is_dir():
         raise InputError(f"--model-dir {args.model_dir}: no such folder")
     betas = _betas(args.betas, len(clips))
+    try:
+        conversion = options_from_args(args, body=False)
+    except ValueError as exc:
+        raise InputError(str(exc)) from exc
     modes = [args.residual] if args.residual is not None else (
         [True, False] if args.demo else [True]
     )  # fmt: skip
@@ -138,7 +146,7 @@ def make_jobs(args: argparse.Namespace) -> list[Job]:
         Job(clip, beta, args.gender, args.model_dir, mode,
             str(Path(args.out) / Path(clip).stem / MODES[mode]), args.duration, args.strength,
             args.omega, args.toe_contact, args.balance, args.root_smoothing,
-            args.plot or args.demo, args.video)
+            args.plot or args.demo, args.video, conversion)
         for clip, beta in zip(clips, betas, strict=True) for mode in modes
     ]  # fmt: skip
 
@@ -157,7 +165,7 @@ def run_job(job: Job) -> tuple[Job, dict]:
     from skel2mjcf.tracking.metrics import tracking_report
     from skel2mjcf.tracking.tracker import scene_model, track
 
-    clip = read_motion(job.clip_path)
+    clip = load_clip_for_tracking(job.clip_path, job.conversion)
     gender = job.gender or clip.gender or "male"
     betas = job.betas if job.betas is not None else tuple(clip.subject_betas)
     built = _built(betas, gender, job.model_dir, job.strength, job.video)

@@ -1,0 +1,69 @@
+"""SKEL shape β for a scaled OpenSim model: least squares on its segment lengths.
+
+The lengths (metres, between joint centres at the model's neutral pose) are thigh
+(hip-knee), shank (knee-ankle), foot (calcaneus-toes), pelvis width (hip-hip), upper arm
+(shoulder-elbow) and forearm (elbow-wrist) where the model has them; SKEL's come from its
+rest joints ``J(β)`` (:meth:`SkelReference.rest_joints`). A weak pull to β = 0 (0.005 per
+unit of β) keeps the shape plausible where lengths do not constrain it. OpenSim models
+carry no skin, so stature is not a target: the fitted body's stature is reported.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from skel2mjcf.convert.opensim_fit import LONG_BONES, Mapping
+from skel2mjcf.convert.opensim_model import OpenSimModel
+from skel2mjcf.convert.solver import least_squares
+from skel2mjcf.reference import SkelReference
+from skel2mjcf.skeleton import JOINT_NAMES, NUM_BETAS
+
+_PRIOR = 0.005
+_BETA_LIMIT = 5.0
+
+
+def segment_pairs(mapping: Mapping) -> list[tuple[str, str, str]]:
+    """(name, SKEL joint a, SKEL joint b) of the lengths the model defines."""
+    pairs = [("pelvis_width", "femur_r", "femur_l")]
+    pairs += [lb for lb in LONG_BONES if {lb[1], lb[2]} <= set(mapping.bodies)]
+    return pairs
+
+
+def osim_lengths(model: OpenSimModel, mapping: Mapping) -> dict[str, float]:
+    """Segment lengths of the OpenSim model at its neutral pose, metres."""
+    names = tuple(mapping.bodies.values())
+    neutral = model.default_pose(names)
+    centre = {j: neutral.centres[0, neutral.index(b)] for j, b in mapping.bodies.items()}
+    return {n: float(np.linalg.norm(centre[b] - centre[a])) for n, a, b in segment_pairs(mapping)}
+
+
+def skel_lengths(reference: SkelReference, betas: np.ndarray, mapping: Mapping) -> np.ndarray:
+    """The same lengths on SKEL bodies ``betas`` (B, 10) → (B, L), metres."""
+    rest = reference.rest_joints(betas)
+    index = {n: i for i, n in enumerate(JOINT_NAMES)}
+    return np.stack(
+        [np.linalg.norm(rest[:, index[b]] - rest[:, index[a]], axis=-1)
+         for _, a, b in segment_pairs(mapping)], axis=-1,
+    )  # fmt: skip
+
+
+def stature(reference: SkelReference, betas: np.ndarray) -> float:
+    """Height of the rest-pose skin (top - bottom), metres."""
+    verts = reference.shaped_vertices(np.asarray(betas)[None])[0]
+    return float(verts[:, 1].max() - verts[:, 1].min())
+
+
+def fit_betas(reference: SkelReference, model: OpenSimModel) -> np.ndarray:
+    """β (10,) whose segment lengths best match ``model``'s (see module doc)."""
+    mapping = Mapping.of(model)
+    target = np.array(list(osim_lengths(model, mapping).values()))
+
+    def residual(x: np.ndarray, rows: np.ndarray) -> np.ndarray:
+        lengths = skel_lengths(reference, x, mapping)
+        return np.concatenate([(lengths - target) / target, _PRIOR * x], axis=1)
+
+    bound = np.full(NUM_BETAS, _BETA_LIMIT)
+    return least_squares(residual, np.zeros((1, NUM_BETAS)), -bound, bound, iterations=50).x[0]
+
+
+__all__ = ["fit_betas", "osim_lengths", "skel_lengths", "stature"]

@@ -1,0 +1,152 @@
+"""``skel2mjcf convert``: an OpenSim (or BSM, or SKEL) motion → a SKEL clip ``.npz``.
+
+Writes the clip (``poses`` (N, 46) rad, ``trans`` (N, 3) m in SKEL's Y-up world, ``betas``,
+``gender``, ``fps``, ``mass`` kg when the ``.osim`` gives it), prints the conversion report
+and writes it next to the clip as ``CLIP.report.json``. The conversion options are shared
+with ``skel2mjcf track`` (:func:`add_conversion_arguments`), which converts on the fly.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from pathlib import Path
+
+from skel2mjcf.betas_io import BetasError, load_betas
+from skel2mjcf.cli_args import add_model_dir_argument
+from skel2mjcf.convert.pipeline import ConversionOptions, convert_motion
+from skel2mjcf.convert.postprocess import DEFAULT_CUTOFF_HZ
+from skel2mjcf.model import GENDERS, ModelFileError
+from skel2mjcf.motion.clip import MotionFileError
+from skel2mjcf.motion.skel_pickle import write_skel_motion
+
+EXIT_BAD_INPUT = 2
+
+
+def add_conversion_arguments(parser: argparse.ArgumentParser, *, body: bool = True) -> None:
+    """The options that say how a motion is converted (``body``: add --betas/--gender)."""
+    group = parser.add_argument_group("conversion of OpenSim motions")
+    group.add_argument("--osim", metavar="MODEL.osim",
+                       help="the OpenSim model the .mot/.sto was solved with (needs the "
+                       "'opensim' package: pip install 'skel2mjcf[opensim]')")  # fmt: skip
+    if body:
+        group.add_argument("--betas", metavar="FILE", help="β of the SKEL body (default: mean)")
+        group.add_argument("--gender", choices=GENDERS, help="SKEL body (default: male)")
+    group.add_argument("--fit-betas", action="store_true",
+                       help="fit β to the .osim's segment lengths; take its mass")  # fmt: skip
+    group.add_argument("--treadmill-speed", type=float, metavar="M/S",
+                       help="add the belt's motion along the walking direction")  # fmt: skip
+    group.add_argument("--lowpass", type=float, default=DEFAULT_CUTOFF_HZ, metavar="HZ",
+                       help=f"zero-lag Butterworth cutoff ({DEFAULT_CUTOFF_HZ:g} Hz, as in gait "
+                       "analysis; 0: off)")  # fmt: skip
+    group.add_argument(
+        "--floor",
+        choices=("auto", "keep"),
+        default="auto",
+        help="auto: put the stance foot's lowest skin point on y=0 (default)",
+    )
+    units = group.add_mutually_exclusive_group()
+    units.add_argument(
+        "--in-degrees",
+        dest="in_degrees",
+        action="store_const",
+        const=True,
+        help="rotations in the file are degrees (overrides the header)",
+    )
+    units.add_argument(
+        "--in-radians",
+        dest="in_degrees",
+        action="store_const",
+        const=False,
+        help="rotations in the file are radians (overrides the header)",
+    )
+
+
+def options_from_args(args: argparse.Namespace, *, body: bool = True) -> ConversionOptions:
+    """The :class:`ConversionOptions` of parsed arguments; ValueError on bad values.
+
+    ``body=False`` leaves ``--betas`` to the caller (``track`` reads one row per clip).
+    """
+    if args.osim is not None and not Path(args.osim).is_file():
+        raise ValueError(f"--osim {args.osim}: no such file")
+    if args.lowpass < 0:
+        raise ValueError(f"--lowpass must be >= 0, got {args.lowpass}")
+    if args.fit_betas and args.osim is None:
+        raise ValueError("--fit-betas needs --osim")
+    betas = None
+    if body and getattr(args, "betas", None):
+        rows = load_betas(args.betas)
+        if len(rows) != 1:
+            raise ValueError(f"{args.betas}: give one row of β, found {len(rows)}")
+        betas = tuple(float(b) for b in rows[0])
+    return ConversionOptions(
+        osim=args.osim, betas=betas, gender=getattr(args, "gender", None),
+        fit_betas=args.fit_betas, treadmill_speed=args.treadmill_speed,
+        lowpass_hz=args.lowpass, floor=args.floor, in_degrees=args.in_degrees,
+        model_dir=args.model_dir,
+    )  # fmt: skip
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the ``convert`` options to ``parser``."""
+    parser.add_argument("motion", metavar="MOTION", help=".mot/.sto (with --osim, or BSM), "
+                        ".pkl or .npz")  # fmt: skip
+    parser.add_argument("--out", metavar="CLIP.npz", required=True, help="the SKEL clip to write")
+    add_model_dir_argument(parser)
+    add_conversion_arguments(parser)
+
+
+def summary(report: dict) -> str:
+    """The report as a few readable lines."""
+    lines = [f"{report['motion']}: {report['frames']} frames at {report['fps']:g} fps "
+             f"({report['input']}), start time {report['start_time_s']:g} s"]  # fmt: skip
+    if "segment_errors" in report:
+        lines.append("fit error per bone (joint-centre distance mm / orientation deg, mean max):")
+        for bone, e in report["segment_errors"].items():
+            lines.append(
+                f"  {bone:<10} {e['position_mm_mean']:6.1f} {e['position_mm_max']:6.1f} mm  "
+                f"{e['orientation_deg_mean']:5.1f} {e['orientation_deg_max']:5.1f} deg"
+            )
+        lines.append(f"unmapped coordinates: {', '.join(report['unmapped_coordinates']) or '-'}")
+        clipped = report["clipped_dofs_frames"]
+        lines.append("DOFs at a range limit (frames): "
+                     + (", ".join(f"{k} {v}" for k, v in clipped.items()) or "none"))  # fmt: skip
+    t = report["treadmill"]
+    lines.append(
+        f"floor offset {100 * report['floor_offset_m']:.1f} cm, foot skating "
+        f"{100 * report['foot_skating_max_m']:.1f} cm, penetration "
+        f"{1000 * report['floor_penetration_m']:.1f} mm, peak root acceleration "
+        f"{report['peak_root_acceleration_m_s2']:.1f} m/s², peak hinge "
+        f"{report['peak_hinge_acceleration_rad_s2']:.0f} rad/s²"
+    )
+    lines.append(f"treadmill: {'likely' if t['likely'] else 'no'} (pelvis travel "
+                 f"{t['pelvis_travel_speed_m_s']:.2f} m/s, stance foot "
+                 f"{t['stance_foot_speed_m_s']:+.2f} m/s)")  # fmt: skip
+    lines += [f"note: {n}" for n in report["notes"]]
+    return "\n".join(lines)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``convert``; returns the exit status."""
+    out = Path(args.out)
+    if out.suffix != ".npz":
+        print(f"skel2mjcf convert: error: --out must end in .npz, got {out}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    try:
+        options = options_from_args(args)
+        print(f"converting {args.motion} ...", flush=True)
+        clip, report = convert_motion(args.motion, options)
+    except (MotionFileError, ModelFileError, BetasError, ValueError, RuntimeError) as exc:
+        print(f"skel2mjcf convert: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    extra = {} if report.get("mass_kg") is None else {"mass": float(report["mass_kg"])}
+    write_skel_motion(clip, out, extra)
+    report_path = out.with_suffix(".report.json")
+    tmp = report_path.with_name(report_path.name + ".tmp")
+    tmp.write_text(json.dumps(report, indent=1) + "\n")
+    os.replace(tmp, report_path)
+    print(summary(report))
+    print(f"wrote {out} and {report_path}")
+    return 0

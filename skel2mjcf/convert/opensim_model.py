@@ -1,0 +1,159 @@
+"""Forward kinematics of an OpenSim model (``.osim``) with the ``opensim`` package.
+
+The ``opensim`` package (PyPI, ``pip install skel2mjcf[opensim]``) is imported only here,
+and only when a model is loaded, so that the rest of skel2mjcf works without it.
+
+Everything returned is in **OpenSim ground**: Y up, the subject faces +X, its right is +Z
+(the convention of gait2392, Hamner 2010, Rajagopal 2016 and most lab models); metres,
+radians. :mod:`skel2mjcf.convert.frames` maps ground into SKEL's world.
+
+A body's *joint centre* is the origin of the child frame of the joint whose child is that
+body (hip centre for the femur, knee centre for the tibia, ...). Coordinates a motion file
+does not give keep the model's default value.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from skel2mjcf.convert.fit import vee_skew
+from skel2mjcf.motion.clip import MotionFileError
+
+#: Step of the finite difference that measures a coordinate's rotation axis, rad.
+_AXIS_STEP = 1e-4
+
+
+def _matrix(rotation) -> np.ndarray:
+    """A SimTK rotation as a (3, 3) numpy array."""
+    return np.array([[rotation.get(i, j) for j in range(3)] for i in range(3)])
+
+
+class OpenSimUnavailable(RuntimeError):
+    """The optional ``opensim`` package is not installed."""
+
+
+def import_opensim():
+    """The ``opensim`` module, with its console logging reduced to errors."""
+    try:
+        import opensim
+    except ImportError as exc:
+        raise OpenSimUnavailable(
+            "converting OpenSim coordinates needs the 'opensim' package: "
+            "pip install 'skel2mjcf[opensim]'"
+        ) from exc
+    opensim.Logger.setLevelString("error")
+    return opensim
+
+
+@dataclass(frozen=True)
+class BodyPoses:
+    """Per-frame body placement in OpenSim ground for the bodies :attr:`names`.
+
+    ``rotations`` (N, B, 3, 3) body frame → ground; ``origins`` (N, B, 3) body origins;
+    ``centres`` (N, B, 3) the body's joint centre (see module doc), metres.
+    """
+
+    names: tuple[str, ...]
+    rotations: np.ndarray
+    origins: np.ndarray
+    centres: np.ndarray
+
+    def index(self, name: str) -> int:
+        return self.names.index(name)
+
+
+class OpenSimModel:
+    """One ``.osim`` model: its coordinates, bodies, mass and forward kinematics."""
+
+    def __init__(self, path: str | os.PathLike) -> None:
+        osim = import_opensim()
+        self.path = Path(path)
+        if not self.path.is_file():
+            raise MotionFileError(self.path, "no such OpenSim model file")
+        try:
+            self._model = osim.Model(str(self.path))
+            self._state = self._model.initSystem()
+        except Exception as exc:  # opensim raises its own exception types
+            raise MotionFileError(self.path, f"OpenSim cannot load this model ({exc})") from exc
+        coords = self._model.getCoordinateSet()
+        self._coords = [coords.get(i) for i in range(coords.getSize())]
+        self.coordinates = tuple(c.getName() for c in self._coords)
+        rotational = osim.Coordinate.Rotational
+        self.rotational = tuple(
+            c.getName() for c in self._coords if c.getMotionType() == rotational
+        )
+        bodies = self._model.getBodySet()
+        self._bodies = {bodies.get(i).getName(): bodies.get(i) for i in range(bodies.getSize())}
+        self.bodies = tuple(self._bodies)
+        joints = self._model.getJointSet()
+        self._joint_of: dict[str, object] = {}
+        for i in range(joints.getSize()):
+            joint = joints.get(i)
+            self._joint_of[joint.getChildFrame().findBaseFrame().getName()] = joint
+        self.mass = float(self._model.getTotalMass(self._state))
+        self.defaults = {c.getName(): float(c.getDefaultValue()) for c in self._coords}
+
+    def coordinates_moving(self, body: str) -> tuple[str, ...]:
+        """Names of the coordinates of the joint whose child is ``body``."""
+        joint = self._joint_of.get(body)
+        if joint is None:
+            return ()
+        return tuple(joint.get_coordinates(i).getName() for i in range(joint.numCoordinates()))
+
+    def _set(self, values: dict[str, float]) -> None:
+        for coord in self._coords:
+            coord.setValue(self._state, values.get(coord.getName(), 0.0), False)
+        self._model.realizePosition(self._state)
+
+    def _read(self, names: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        rot = np.empty((len(names), 3, 3))
+        origin = np.empty((len(names), 3))
+        centre = np.empty((len(names), 3))
+        for k, name in enumerate(names):
+            transform = self._bodies[name].getTransformInGround(self._state)
+            rot[k] = _matrix(transform.R())
+            origin[k] = transform.p().to_numpy()
+            joint = self._joint_of.get(name)
+            centre[k] = (
+                joint.getChildFrame().getPositionInGround(self._state).to_numpy()
+                if joint is not None
+                else origin[k]
+            )
+        return rot, origin, centre
+
+    def body_poses(self, names: tuple[str, ...], values: dict[str, np.ndarray]) -> BodyPoses:
+        """Poses of bodies ``names`` for coordinate ``values`` (name → (N,) rad or m)."""
+        n = len(next(iter(values.values())))
+        rot = np.empty((n, len(names), 3, 3))
+        origin = np.empty((n, len(names), 3))
+        centre = np.empty((n, len(names), 3))
+        base = dict(self.defaults)
+        for frame in range(n):
+            base.update({name: float(column[frame]) for name, column in values.items()})
+            self._set(base)
+            rot[frame], origin[frame], centre[frame] = self._read(names)
+        return BodyPoses(tuple(names), rot, origin, centre)
+
+    def default_pose(self, names: tuple[str, ...]) -> BodyPoses:
+        """Body poses with every coordinate at 0 (the model's anatomical neutral pose)."""
+        return self.body_poses(names, {c: np.zeros(1) for c in self.coordinates})
+
+    def rotation_axis(self, body: str) -> np.ndarray | None:
+        """Ground-frame axis of the first rotational coordinate moving ``body`` at the
+        neutral pose (unit (3,), sign as the coordinate's positive direction), or None."""
+        moving = [c for c in self.coordinates_moving(body) if c in self.rotational]
+        if not moving:
+            return None
+        zero = {c: 0.0 for c in self.coordinates}
+        self._set(zero)
+        before = self._read((body,))[0][0]
+        self._set({**zero, moving[0]: _AXIS_STEP})
+        after = self._read((body,))[0][0]
+        delta = after @ before.T
+        axis = 2.0 * vee_skew(delta)
+        norm = np.linalg.norm(axis)
+        return axis / norm if norm > 0.5 * _AXIS_STEP else None

@@ -1,0 +1,133 @@
+"""Clean-up of converted motions: low-pass filter, floor height, treadmill belt.
+
+* :func:`lowpass` — zero-lag Butterworth low-pass (``scipy.signal.butter`` 4th order,
+  run forwards and backwards by ``filtfilt``). The default cutoff, 6 Hz, is the usual
+  choice for gait kinematics (Winter, *Biomechanics and Motor Control of Human Movement*,
+  4th ed., 2009, ch. 2). It is applied to the file's coordinates before anything is
+  differentiated.
+* :func:`floor_offset` — the vertical shift that puts the feet on ``y = 0``: the lowest
+  foot skin point of each frame (pose correctives off, as MuJoCo has none) is the stance
+  foot's in every frame with a foot down; its 20th percentile over the clip is taken so
+  that flight phases of running do not lift the floor.
+* :func:`treadmill_guess` / :func:`add_belt` — a trial whose pelvis hardly travels while
+  the foot on the floor moves backwards is a treadmill trial; adding the belt speed along
+  the walking direction turns it into overground motion.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.signal import butter, filtfilt
+
+from skel2mjcf.model import SkelModel
+from skel2mjcf.motion.clip import MotionClip
+from skel2mjcf.motion.contact import foot_vertices
+from skel2mjcf.reference import SkelReference
+
+DEFAULT_CUTOFF_HZ = 6.0
+FILTER_ORDER = 4
+FLOOR_PERCENTILE = 20.0
+#: Travel speed below which a clip may be a treadmill trial, m/s.
+TREADMILL_TRAVEL = 0.3
+#: Backward speed of the stance foot above which it is one, m/s.
+TREADMILL_FOOT = 0.4
+#: A foot is on the floor while its lowest point is within this of the floor, m.
+CONTACT_HEIGHT = 0.02
+_CHUNK = 256
+
+
+def lowpass(values: np.ndarray, fps: float, cutoff: float) -> np.ndarray:
+    """Zero-lag low-pass of ``values`` (N, ...) sampled at ``fps`` Hz along axis 0."""
+    if cutoff <= 0:
+        return np.asarray(values, dtype=np.float64)
+    if cutoff >= fps / 2:
+        raise ValueError(f"--lowpass {cutoff:g} Hz must be below half the frame rate ({fps:g})")
+    b, a = butter(FILTER_ORDER, cutoff / (fps / 2))
+    if len(values) <= 3 * max(len(a), len(b)):
+        return np.asarray(values, dtype=np.float64)
+    return filtfilt(b, a, values, axis=0)
+
+
+def foot_heights(clip: MotionClip, model: SkelModel) -> tuple[np.ndarray, np.ndarray]:
+    """Per frame, the lowest foot skin point (N, 3) and the side it belongs to (N,) 0=r."""
+    reference = SkelReference(model)
+    feet = foot_vertices(model)
+    ids = np.concatenate([feet["r"], feet["l"]])
+    lowest = np.empty((clip.n_frames, 3))
+    side = np.empty(clip.n_frames, dtype=int)
+    for start in range(0, clip.n_frames, _CHUNK):
+        rows = slice(start, start + _CHUNK)
+        verts = reference.forward(
+            clip.poses[rows], clip.frame_betas[rows], clip.trans[rows], pose_correctives=False,
+            skeleton_mesh=False,
+        ).skin_verts[:, ids]  # fmt: skip
+        k = np.argmin(verts[..., 1], axis=1)
+        lowest[rows] = verts[np.arange(len(k)), k]
+        side[rows] = (k >= len(feet["r"])).astype(int)
+    return lowest, side
+
+
+def floor_offset(clip: MotionClip, model: SkelModel) -> float:
+    """Height (m) to subtract from ``trans[:, 1]`` so that the stance foot touches y = 0."""
+    lowest, _ = foot_heights(clip, model)
+    return float(np.percentile(lowest[:, 1], FLOOR_PERCENTILE))
+
+
+def walking_direction(clip: MotionClip, reference: SkelReference) -> np.ndarray:
+    """Mean horizontal facing direction of the pelvis (unit (3,), SKEL world)."""
+    out = reference.forward(clip.poses, clip.frame_betas, clip.trans, skin=False,
+                            skeleton_mesh=False)  # fmt: skip
+    lateral = out.joints[:, 6] - out.joints[:, 1]  # right hip → left hip (+X at rest)
+    forward = np.cross(lateral, [0.0, 1.0, 0.0])  # left × up = forward (+Z at rest)
+    forward = forward.mean(axis=0)
+    forward[1] = 0.0
+    return forward / np.linalg.norm(forward)
+
+
+@dataclass(frozen=True)
+class TreadmillGuess:
+    """Pelvis travel speed, stance-foot speed along the walking direction (m/s, + forward)
+    and whether that looks like a treadmill trial; ``foot_angle_deg`` is the angle between
+    the stance foot's motion and its heel-to-toe line reversed (0 = straight backwards)."""
+
+    travel_speed: float
+    stance_foot_speed: float
+    foot_angle_deg: float
+    likely: bool
+
+
+def treadmill_guess(clip: MotionClip, model: SkelModel) -> TreadmillGuess:
+    """Look for a treadmill trial (see module doc)."""
+    reference = SkelReference(model)
+    direction = walking_direction(clip, reference)
+    travel = clip.trans[-1] - clip.trans[0]
+    travel_speed = float(abs(travel @ direction) / max(clip.duration, 1e-9))
+    lowest, side = foot_heights(clip, model)
+    out = reference.forward(clip.poses, clip.frame_betas, clip.trans, skin=False,
+                            skeleton_mesh=False)  # fmt: skip
+    talus = np.where(side[:, None] == 0, out.joints[:, 3], out.joints[:, 8])
+    toes = np.where(side[:, None] == 0, out.joints[:, 5], out.joints[:, 10])
+    down = lowest[:, 1] - lowest[:, 1].min() < CONTACT_HEIGHT
+    velocity = np.gradient(talus, axis=0) * clip.fps
+    same = np.r_[side[1:] == side[:-1], False] & np.r_[False, side[1:] == side[:-1]]
+    stance = down & same
+    if stance.sum() < 3:
+        return TreadmillGuess(travel_speed, 0.0, float("nan"), False)
+    v = velocity[stance]
+    v[:, 1] = 0.0
+    foot_speed = float(np.mean(v @ direction))
+    heel_toe = toes[stance] - talus[stance]
+    heel_toe[:, 1] = 0.0
+    mean_v, mean_line = v.mean(axis=0), -heel_toe.mean(axis=0)
+    cos = mean_v @ mean_line / (np.linalg.norm(mean_v) * np.linalg.norm(mean_line) + 1e-12)
+    angle = float(np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))))
+    likely = travel_speed < TREADMILL_TRAVEL and -foot_speed > TREADMILL_FOOT
+    return TreadmillGuess(travel_speed, foot_speed, angle, likely)
+
+
+def add_belt(clip: MotionClip, speed: float, model: SkelModel) -> MotionClip:
+    """``clip`` with the belt's motion added: ``trans += speed · t · forward``."""
+    direction = walking_direction(clip, SkelReference(model))
+    return clip.replace(trans=clip.trans + speed * clip.times[:, None] * direction[None])

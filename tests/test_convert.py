@@ -1,0 +1,134 @@
+"""``skel2mjcf convert``: tables, filter, the pose fit and the BSM path."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from skel2mjcf.cli import main
+from skel2mjcf.convert.fit import Targets, fit_poses
+from skel2mjcf.convert.frames import OPENSIM_TO_SKEL, to_skel
+from skel2mjcf.convert.pipeline import ConversionOptions, convert_motion
+from skel2mjcf.convert.postprocess import lowpass
+from skel2mjcf.convert.table import read_table, rotations_in_degrees
+from skel2mjcf.model_source import load_model
+from skel2mjcf.motion import MotionClip, write_mot
+from skel2mjcf.reference import SkelReference
+from skel2mjcf.skeleton import DOF_RANGES
+
+
+def test_simm_header_repeated_columns_and_start_time(tmp_path) -> None:
+    path = tmp_path / "simm.mot"
+    rows = "\n".join(f"{0.5 + 0.01 * i} {10.0 * i} 1.0 {i} {i}" for i in range(5))
+    path.write_text(
+        "name simm.mot\ndatacolumns 5\ndatarows 5\nrange 0.5 0.54\nendheader\n"
+        f"time knee_angle_r pelvis_ty ground_force_vx ground_force_vx\n{rows}\n"
+    )
+    table = read_table(path, ("knee_angle_r",))
+    assert table.columns == ("knee_angle_r", "pelvis_ty", "ground_force_vx")
+    assert table.times[0] == pytest.approx(0.5)
+    assert table.fps == pytest.approx(100.0)
+    assert any("repeated" in note for note in table.notes)
+    assert rotations_in_degrees(table, ["knee_angle_r"], None) is True
+    assert any("no inDegrees" in note for note in table.notes)
+    assert rotations_in_degrees(table, ["knee_angle_r"], False) is False
+
+
+def test_sto_saying_radians_but_holding_degrees(tmp_path) -> None:
+    path = tmp_path / "kin.sto"
+    path.write_text("Coordinates\nversion=1\nnRows=3\nnColumns=2\ninDegrees=no\nendheader\n"
+                    "time\thip_flexion_r\n0\t30\n0.01\t31\n0.02\t32\n")  # fmt: skip
+    table = read_table(path)
+    assert rotations_in_degrees(table, ["hip_flexion_r"], None) is True
+    small = tmp_path / "rad.sto"
+    small.write_text("inDegrees=no\nendheader\ntime\thip_flexion_r\n0\t0.5\n0.01\t0.6\n")
+    assert rotations_in_degrees(read_table(small), ["hip_flexion_r"], None) is False
+
+
+def test_repeated_coordinate_column_is_an_error(tmp_path) -> None:
+    path = tmp_path / "dup.mot"
+    path.write_text("inDegrees=yes\nendheader\ntime\tknee_angle_r\tknee_angle_r\n0 1 2\n0.1 1 2\n")
+    with pytest.raises(ValueError, match="appear twice"):
+        read_table(path, ("knee_angle_r",))
+
+
+def test_lowpass_has_zero_lag() -> None:
+    fps, t = 100.0, np.arange(400) / 100.0
+    slow, fast = np.sin(2 * np.pi * 1.5 * t), 0.3 * np.sin(2 * np.pi * 30 * t)
+    out = lowpass(slow + fast, fps, 6.0)
+    inner = slice(50, -50)
+    # The 1.5 Hz wave passes unshifted and unscaled; the 30 Hz one is removed.
+    assert np.max(np.abs(out[inner] - slow[inner])) < 0.01
+    lags = np.arange(-5, 6)
+    corr = [np.dot(np.roll(out, lag)[inner], slow[inner]) for lag in lags]
+    assert lags[int(np.argmax(corr))] == 0
+    assert np.array_equal(lowpass(slow, fps, 0.0), slow)
+    with pytest.raises(ValueError, match="half the frame rate"):
+        lowpass(slow, fps, 60.0)
+
+
+def test_opensim_ground_to_skel_world() -> None:
+    forward, up, right = np.eye(3)
+    assert np.allclose(to_skel(forward), [0, 0, 1])  # faces +Z
+    assert np.allclose(to_skel(up), [0, 1, 0])
+    assert np.allclose(to_skel(right), [-1, 0, 0])  # left is +X
+    assert np.isclose(np.linalg.det(OPENSIM_TO_SKEL), 1.0)
+
+
+@pytest.fixture(scope="module")
+def reference() -> SkelReference:
+    return SkelReference(load_model(None, "male"))
+
+
+def test_fit_recovers_skel_poses_from_their_own_bones(reference) -> None:
+    """Targets made by SKEL itself are fitted back to the same angles (0.5 deg) from a
+    start up to ~17 deg away (what the frame-to-frame warm start provides)."""
+    rng = np.random.default_rng(3)
+    n = 40
+    free = np.r_[0:17, 29:33, 39:43]
+    low, high = DOF_RANGES[free, 0], DOF_RANGES[free, 1]
+    ends = low + (high - low) * (0.25 + 0.5 * rng.random((2, len(free))))
+    ends[:, :3] = rng.normal(scale=0.3, size=(2, 3))
+    ramp = 0.5 - 0.5 * np.cos(np.linspace(0.0, np.pi, n))[:, None]
+    truth = np.zeros((n, 46))
+    truth[:, free] = ends[0] + (ends[1] - ends[0]) * ramp  # a smooth motion between two poses
+    trans = np.linspace(0.0, 1.0, n)[:, None] * rng.normal(scale=0.5, size=3)
+    betas = np.zeros(10)
+    out = reference.forward(truth, betas, trans, skin=False, skeleton_mesh=False)
+    bones = np.array([0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 15, 16, 20, 21])
+    pairs = np.array([[1, 2], [2, 3], [6, 7], [7, 8], [15, 16], [20, 21]])
+    vec = out.joints[:, pairs[:, 1]] - out.joints[:, pairs[:, 0]]
+    targets = Targets(
+        bones, out.joints_ori[:, bones], pairs, vec / np.linalg.norm(vec, axis=-1)[..., None],
+        out.joints[:, [1, 6]].mean(axis=1), np.zeros((n, 46)), free,
+    )  # fmt: skip
+    start = np.zeros((n, 49))
+    start[:, free] = np.clip(truth[:, free] + rng.uniform(-0.3, 0.3, len(free)), low, high)
+    solved = fit_poses(reference, betas, targets, start, iterations=40)
+    assert np.degrees(np.abs(solved.poses[:, free] - truth[:, free]).max()) < 0.5
+    assert np.abs(solved.trans - trans).max() < 1e-3
+
+
+def test_bsm_file_round_trip(tmp_path, reference) -> None:
+    rng = np.random.default_rng(0)
+    poses = np.clip(rng.normal(scale=0.1, size=(30, 46)), DOF_RANGES[:, 0], DOF_RANGES[:, 1])
+    trans = np.cumsum(np.full((30, 3), 0.01), axis=0)
+    clip = MotionClip(poses, trans, np.zeros(10), 30.0, "male")
+    path = write_mot(clip, tmp_path / "bsm.mot")
+    options = ConversionOptions(lowpass_hz=0.0, floor="keep")
+    back, report = convert_motion(path, options)
+    assert report["input"] == "bsm"
+    assert np.abs(back.poses - clip.poses).max() < 1e-8
+    assert np.abs(back.trans - clip.trans).max() < 1e-8
+    floored, report = convert_motion(path, ConversionOptions(lowpass_hz=0.0))
+    assert report["floor_penetration_m"] < 0.02
+    assert floored.trans[:, 1] == pytest.approx(trans[:, 1] - report["floor_offset_m"])
+
+
+def test_convert_cli_refuses_opensim_file_without_model(tmp_path, capsys) -> None:
+    path = tmp_path / "ik.mot"
+    path.write_text("inDegrees=yes\nendheader\ntime\tknee_angle_r\tarm_flex_r\n0 1 2\n0.1 1 2\n")
+    status = main(["convert", str(path), "--out", str(tmp_path / "c.npz")])
+    assert status == 2
+    assert "--osim" in capsys.readouterr().err
+    assert not (tmp_path / "c.npz").exists()
