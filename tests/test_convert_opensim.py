@@ -1,0 +1,120 @@
+"""Converting OpenSim motions through the OpenSim model's own kinematics (needs opensim)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from skel2mjcf.cli import main
+from skel2mjcf.convert.pipeline import ConversionOptions, convert_motion
+from skel2mjcf.model_source import load_model
+from skel2mjcf.reference import SkelReference
+from skel2mjcf.skeleton import DOF_NAMES
+
+pytest.importorskip("opensim", reason="OpenSim conversion needs the optional 'opensim' package")
+
+from osim_fixture import TRANSLATIONS, opensim_coordinates, write_skel_legs_osim  # noqa: E402
+
+#: The SKEL DOFs the fixture model has (pelvis, hips, knees, ankles).
+FITTED = [0, 1, 2, 3, 4, 5, 6, 7, 10, 11, 12, 13, 14]
+FPS = 50.0
+
+
+def _walk(n: int = 60) -> tuple[np.ndarray, np.ndarray]:
+    """A smooth, walking-like SKEL motion inside SKEL's ranges (rad, m)."""
+    t = np.arange(n) / FPS
+    phase = 2 * np.pi * 1.0 * t
+    poses = np.zeros((n, 46))
+    poses[:, 0] = 0.05 * np.sin(phase)
+    poses[:, 1] = 0.04 * np.cos(phase)
+    poses[:, 2] = 0.3 + 0.1 * np.sin(phase)  # heading off the axes
+    poses[:, 3], poses[:, 10] = 0.4 * np.sin(phase), -0.4 * np.sin(phase)
+    poses[:, 4], poses[:, 11] = 0.05 + 0.03 * np.sin(phase), 0.05 - 0.03 * np.sin(phase)
+    poses[:, 5], poses[:, 12] = 0.1 * np.cos(phase), -0.1 * np.cos(phase)
+    poses[:, 6] = 0.6 + 0.5 * np.sin(phase + 1.0)
+    poses[:, 13] = 0.6 - 0.5 * np.sin(phase + 1.0)
+    poses[:, 7], poses[:, 14] = 0.2 * np.sin(phase - 0.5), -0.2 * np.sin(phase - 0.5)
+    trans = np.stack([0.2 * t, 0.02 * np.sin(2 * phase), 1.1 * t], axis=1)
+    return poses, trans
+
+
+def _write_mot(path, columns: dict[str, np.ndarray], times: np.ndarray, header: str) -> None:
+    rows = np.column_stack([times] + list(columns.values()))
+    body = "\n".join("\t".join(f"{v:.10f}" for v in row) for row in rows)
+    path.write_text(f"{header}endheader\ntime\t" + "\t".join(columns) + f"\n{body}\n")
+
+
+@pytest.fixture(scope="module")
+def reference() -> SkelReference:
+    return SkelReference(load_model(None, "male"))
+
+
+@pytest.fixture(scope="module")
+def legs(tmp_path_factory, reference):
+    folder = tmp_path_factory.mktemp("osim")
+    return write_skel_legs_osim(reference, np.zeros(10), folder / "legs.osim")
+
+
+def _degrees(columns: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    return {k: (v if k in TRANSLATIONS else np.degrees(v)) for k, v in columns.items()}
+
+
+def test_round_trip_skel_to_opensim_file_to_skel(tmp_path, reference, legs) -> None:
+    """SKEL clip → OpenSim coordinates of an OpenSim-convention model (negative knee
+    flexion, other axis orders, ground facing +X, degrees) → convert → the same angles
+    within 0.2 deg and the same trans within 1 mm."""
+    poses, trans = _walk()
+    columns = _degrees(opensim_coordinates(reference, np.zeros(10), poses, trans))
+    assert np.all(columns["knee_angle_r"] <= 0)  # flexion is negative in the file
+    columns["marker_x"] = np.zeros(len(poses))  # a non-coordinate column is ignored
+    mot = tmp_path / "walk.mot"
+    times = 1.5 + np.arange(len(poses)) / FPS
+    _write_mot(mot, columns, times, f"walk\nnRows={len(poses)}\ninDegrees=yes\n")
+    clip, report = convert_motion(
+        mot, ConversionOptions(osim=str(legs), lowpass_hz=0.0, floor="keep")
+    )
+    assert clip.fps == pytest.approx(FPS)
+    assert report["start_time_s"] == pytest.approx(1.5)
+    assert report["ignored_columns"] == ["marker_x"]
+    error = np.degrees(np.abs(clip.poses[:, FITTED] - poses[:, FITTED]))
+    assert error.max() < 0.2, {DOF_NAMES[k]: e for k, e in zip(FITTED, error.max(0), strict=True) if e > 0.2}
+    assert np.abs(clip.trans - trans).max() < 1e-3
+    assert report["segment_errors"]["tibia_r"]["orientation_deg_max"] < 0.2
+    assert report["scale_to_skel"] == pytest.approx(1.0, abs=1e-9)
+
+
+def test_simm_file_without_indegrees_is_read_as_degrees(tmp_path, reference, legs) -> None:
+    poses, trans = _walk(30)
+    columns = _degrees(opensim_coordinates(reference, np.zeros(10), poses, trans))
+    columns["ground_force_vy"] = np.ones(len(poses))
+    mot = tmp_path / "simm.mot"
+    header = f"name simm.mot\ndatacolumns {len(columns) + 1}\ndatarows {len(poses)}\n"
+    _write_mot(mot, columns, np.arange(len(poses)) / FPS, header)
+    clip, report = convert_motion(mot, ConversionOptions(osim=str(legs), lowpass_hz=0.0))
+    assert any("no inDegrees" in note for note in report["notes"])
+    knee = DOF_NAMES.index("knee_angle_r")
+    assert np.degrees(np.abs(clip.poses[:, knee] - poses[:, knee]).max()) < 0.2
+    radians = convert_motion(mot, ConversionOptions(osim=str(legs), in_degrees=False))[1]
+    assert any("radians (option)" in note for note in radians["notes"])
+
+
+def test_convert_command_writes_clip_and_report(tmp_path, reference, legs, capsys) -> None:
+    poses, trans = _walk(40)
+    columns = _degrees(opensim_coordinates(reference, np.zeros(10), poses, trans))
+    mot = tmp_path / "walk.mot"
+    _write_mot(mot, columns, np.arange(len(poses)) / FPS, "inDegrees=yes\n")
+    out = tmp_path / "clip.npz"
+    status = main(["convert", str(mot), "--osim", str(legs), "--fit-betas", "--out", str(out)])
+    assert status == 0
+    printed = capsys.readouterr().out
+    assert "fit error per bone" in printed
+    data = np.load(out)
+    assert data["poses"].shape == (40, 46) and data["trans"].shape == (40, 3)
+    assert float(data["mass"]) == pytest.approx(35.0)  # 7 bodies of 5 kg
+    report = json.loads(out.with_suffix(".report.json").read_text())
+    # The fixture is the stand-in's own legs: fitted β reproduce its lengths.
+    for length in report["fitted_lengths"].values():
+        assert abs(length["error_pct"]) < 1.0
+    assert report["floor_penetration_m"] < 0.01
