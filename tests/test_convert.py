@@ -9,7 +9,7 @@ from skel2mjcf.cli import main
 from skel2mjcf.convert.fit import Targets, fit_poses
 from skel2mjcf.convert.frames import OPENSIM_TO_SKEL, to_skel
 from skel2mjcf.convert.pipeline import ConversionOptions, convert_motion
-from skel2mjcf.convert.postprocess import lowpass
+from skel2mjcf.convert.postprocess import FLOOR_PERCENTILE, foot_heights, lowpass
 from skel2mjcf.convert.table import read_table, rotations_in_degrees
 from skel2mjcf.model_source import load_model
 from skel2mjcf.motion import MotionClip, write_mot
@@ -63,6 +63,9 @@ def test_lowpass_has_zero_lag() -> None:
     corr = [np.dot(np.roll(out, lag)[inner], slow[inner]) for lag in lags]
     assert lags[int(np.argmax(corr))] == 0
     assert np.array_equal(lowpass(slow, fps, 0.0), slow)
+    # A trend passes untouched up to the ends, also at 1 kHz (long odd-reflection padding).
+    ramp = np.linspace(0.0, 1.0, 900) + 0.2 * np.sin(np.linspace(0.0, 3.0, 900))
+    assert np.max(np.abs(lowpass(ramp, 1000.0, 6.0) - ramp)) < 2e-3
     with pytest.raises(ValueError, match="half the frame rate"):
         lowpass(slow, fps, 60.0)
 
@@ -121,8 +124,10 @@ def test_bsm_file_round_trip(tmp_path, reference) -> None:
     assert np.abs(back.poses - clip.poses).max() < 1e-8
     assert np.abs(back.trans - clip.trans).max() < 1e-8
     floored, report = convert_motion(path, ConversionOptions(lowpass_hz=0.0))
-    assert report["floor_penetration_m"] < 0.02
     assert floored.trans[:, 1] == pytest.approx(trans[:, 1] - report["floor_offset_m"])
+    lowest, _ = foot_heights(floored, reference.model)
+    # The stance foot's lowest skin point is on the floor (its 20th percentile over frames).
+    assert np.percentile(lowest[:, 1], FLOOR_PERCENTILE) == pytest.approx(0.0, abs=1e-9)
 
 
 def test_convert_cli_refuses_opensim_file_without_model(tmp_path, capsys) -> None:
@@ -132,3 +137,43 @@ def test_convert_cli_refuses_opensim_file_without_model(tmp_path, capsys) -> Non
     assert status == 2
     assert "--osim" in capsys.readouterr().err
     assert not (tmp_path / "c.npz").exists()
+
+
+def test_treadmill_is_detected_and_the_belt_added(reference) -> None:
+    from skel2mjcf.bundled import demo_walk_path
+    from skel2mjcf.convert.postprocess import add_belt, treadmill_guess, walking_direction
+    from skel2mjcf.motion import read_motion
+
+    walk = read_motion(demo_walk_path()).slice(0, 120)
+    overground = treadmill_guess(walk, reference.model)
+    assert not overground.likely
+    speed = overground.travel_speed
+    direction = walking_direction(walk, reference)
+    belt = walk.replace(trans=walk.trans - speed * walk.times[:, None] * direction)
+    guess = treadmill_guess(belt, reference.model)
+    assert guess.likely and guess.travel_speed < 0.05
+    # The belt's speed shows up one to one in the stance foot's (talus) speed, which is
+    # small overground (the talus rises and rolls forward a little during stance).
+    assert abs(overground.stance_foot_speed) < 0.2
+    assert guess.stance_foot_speed == pytest.approx(overground.stance_foot_speed - speed, abs=1e-6)
+    assert guess.foot_angle_deg < 20.0  # the stance foot moves back along heel-to-toe
+    back = add_belt(belt, speed, reference.model)
+    assert np.abs(back.trans - walk.trans).max() < 0.02
+    assert not treadmill_guess(back, reference.model).likely
+
+
+def test_track_reads_conversion_options(tmp_path) -> None:
+    import argparse
+
+    from skel2mjcf.tracking import command
+
+    parser = argparse.ArgumentParser()
+    command.add_arguments(parser)
+    mot = tmp_path / "a.mot"
+    mot.write_text("inDegrees=yes\nendheader\ntime\tknee_angle_r\n0 1\n0.1 1\n")
+    args = parser.parse_args([str(mot), "--lowpass", "8", "--floor", "keep", "--in-radians"])
+    job = command.make_jobs(args)[0]
+    assert job.conversion == ConversionOptions(lowpass_hz=8.0, floor="keep", in_degrees=False)
+    bad = parser.parse_args([str(mot), "--osim", str(tmp_path / "missing.osim")])
+    with pytest.raises(command.InputError, match="no such file"):
+        command.make_jobs(bad)

@@ -15,7 +15,7 @@ from skel2mjcf.skeleton import DOF_NAMES
 
 pytest.importorskip("opensim", reason="OpenSim conversion needs the optional 'opensim' package")
 
-from osim_fixture import TRANSLATIONS, opensim_coordinates, write_skel_legs_osim  # noqa: E402
+from osim_fixture import TRANSLATIONS, opensim_coordinates, write_skel_legs_osim
 
 #: The SKEL DOFs the fixture model has (pelvis, hips, knees, ankles).
 FITTED = [0, 1, 2, 3, 4, 5, 6, 7, 10, 11, 12, 13, 14]
@@ -79,7 +79,9 @@ def test_round_trip_skel_to_opensim_file_to_skel(tmp_path, reference, legs) -> N
     assert report["start_time_s"] == pytest.approx(1.5)
     assert report["ignored_columns"] == ["marker_x"]
     error = np.degrees(np.abs(clip.poses[:, FITTED] - poses[:, FITTED]))
-    assert error.max() < 0.2, {DOF_NAMES[k]: e for k, e in zip(FITTED, error.max(0), strict=True) if e > 0.2}
+    assert error.max() < 0.2, {
+        DOF_NAMES[k]: e for k, e in zip(FITTED, error.max(0), strict=True) if e > 0.2
+    }
     assert np.abs(clip.trans - trans).max() < 1e-3
     assert report["segment_errors"]["tibia_r"]["orientation_deg_max"] < 0.2
     assert report["scale_to_skel"] == pytest.approx(1.0, abs=1e-9)

@@ -4,8 +4,12 @@ The lengths (metres, between joint centres at the model's neutral pose) are thig
 (hip-knee), shank (knee-ankle), foot (calcaneus-toes), pelvis width (hip-hip), upper arm
 (shoulder-elbow) and forearm (elbow-wrist) where the model has them; SKEL's come from its
 rest joints ``J(β)`` (:meth:`SkelReference.rest_joints`). A weak pull to β = 0 (0.005 per
-unit of β) keeps the shape plausible where lengths do not constrain it. OpenSim models
-carry no skin, so stature is not a target: the fitted body's stature is reported.
+unit of β) keeps the shape plausible where lengths do not constrain it.
+
+Stature is a target too when the model has a head-top marker (gait2392's ``Top.Head``):
+OpenSim models carry no skin, so the model's stature is taken as the marker's height
+above the ankle centres at the neutral pose plus SKEL's own ankle height above its sole
+(the marker's radius, about 1 cm, is not removed). Residuals are relative errors.
 """
 
 from __future__ import annotations
@@ -53,17 +57,49 @@ def stature(reference: SkelReference, betas: np.ndarray) -> float:
     return float(verts[:, 1].max() - verts[:, 1].min())
 
 
+def _ankle_heights(reference: SkelReference, betas: np.ndarray) -> np.ndarray:
+    """Mean ankle (talus) centre height above the sole of rest-pose SKEL bodies (B,), m."""
+    verts = reference.shaped_vertices(betas)
+    joints = reference.rest_joints(betas)
+    index = [JOINT_NAMES.index("talus_r"), JOINT_NAMES.index("talus_l")]
+    return joints[:, index, 1].mean(axis=1) - verts[:, :, 1].min(axis=1)
+
+
+def _statures(reference: SkelReference, betas: np.ndarray) -> np.ndarray:
+    verts = reference.shaped_vertices(betas)
+    return verts[:, :, 1].max(axis=1) - verts[:, :, 1].min(axis=1)
+
+
+def head_above_ankles(model: OpenSimModel, mapping: Mapping) -> float | None:
+    """Head-top marker height above the mean ankle centre at the neutral pose, m."""
+    top = model.head_top()
+    if top is None or not {"talus_r", "talus_l"} <= set(mapping.bodies):
+        return None
+    neutral = model.default_pose((mapping.bodies["talus_r"], mapping.bodies["talus_l"]))
+    return float(top - neutral.centres[0, :, 1].mean())
+
+
+def model_stature(reference: SkelReference, model: OpenSimModel, betas: np.ndarray) -> float | None:
+    """The OpenSim model's stature as seen with the SKEL body ``betas`` (see module doc)."""
+    above = head_above_ankles(model, Mapping.of(model))
+    if above is None:
+        return None
+    return above + float(_ankle_heights(reference, np.asarray(betas)[None])[0])
+
+
 def fit_betas(reference: SkelReference, model: OpenSimModel) -> np.ndarray:
     """β (10,) whose segment lengths best match ``model``'s (see module doc)."""
     mapping = Mapping.of(model)
     target = np.array(list(osim_lengths(model, mapping).values()))
+    above = head_above_ankles(model, mapping)
 
     def residual(x: np.ndarray, rows: np.ndarray) -> np.ndarray:
         lengths = skel_lengths(reference, x, mapping)
-        return np.concatenate([(lengths - target) / target, _PRIOR * x], axis=1)
+        parts = [(lengths - target) / target, _PRIOR * x]
+        if above is not None:
+            height = above + _ankle_heights(reference, x)
+            parts.append(((_statures(reference, x) - height) / height)[:, None])
+        return np.concatenate(parts, axis=1)
 
     bound = np.full(NUM_BETAS, _BETA_LIMIT)
     return least_squares(residual, np.zeros((1, NUM_BETAS)), -bound, bound, iterations=50).x[0]
-
-
-__all__ = ["fit_betas", "osim_lengths", "skel_lengths", "stature"]

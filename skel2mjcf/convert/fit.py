@@ -29,7 +29,7 @@ from skel2mjcf.convert.solver import least_squares
 from skel2mjcf.reference import SkelReference
 from skel2mjcf.skeleton import DOF_JOINT, DOF_NAMES, DOF_RANGES, NUM_DOFS, PARENTS
 
-W_ROT, W_DIR, W_ROOT, W_TIE, W_PRIOR = 1.0, 1.0, 10.0, 0.3, 0.01
+W_ROT, W_DIR, W_ROOT, W_TIE, W_PRIOR = 1.0, 5.0, 10.0, 0.3, 0.01
 COARSE_STRIDE = 8
 ROOT_DOFS = (0, 1, 2)
 HIPS = (1, 6)

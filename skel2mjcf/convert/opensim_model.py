@@ -142,6 +142,17 @@ class OpenSimModel:
         """Body poses with every coordinate at 0 (the model's anatomical neutral pose)."""
         return self.body_poses(names, {c: np.zeros(1) for c in self.coordinates})
 
+    def head_top(self) -> float | None:
+        """Height (m, ground Y) of the highest marker named like the top of the head
+        ("head" in its name) at the neutral pose, or None when the model has none."""
+        markers = self._model.getMarkerSet()
+        heads = [markers.get(i) for i in range(markers.getSize())]
+        heads = [m for m in heads if "head" in m.getName().lower()]
+        if not heads:
+            return None
+        self._set({c: 0.0 for c in self.coordinates})
+        return max(float(m.getLocationInGround(self._state).to_numpy()[1]) for m in heads)
+
     def rotation_axis(self, body: str) -> np.ndarray | None:
         """Ground-frame axis of the first rotational coordinate moving ``body`` at the
         neutral pose (unit (3,), sign as the coordinate's positive direction), or None."""

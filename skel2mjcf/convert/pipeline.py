@@ -34,7 +34,7 @@ from skel2mjcf.motion.contact import contact_report
 from skel2mjcf.motion.opensim_mot import COORDINATES
 from skel2mjcf.motion.resample import unwrap_pelvis
 from skel2mjcf.reference import SkelReference
-from skel2mjcf.skeleton import NUM_BETAS
+from skel2mjcf.skeleton import DOF_NAMES, NUM_BETAS
 
 #: Fewest SKEL coordinate names that make a file a BSM file.
 BSM_MIN_COLUMNS = 30
@@ -69,7 +69,13 @@ def _is_bsm(columns: tuple[str, ...]) -> bool:
 
 
 def _opensim_clip(path: Path, options: ConversionOptions, model: SkelModel, report: dict):
-    from skel2mjcf.convert.betas_fit import fit_betas, osim_lengths, skel_lengths, stature
+    from skel2mjcf.convert.betas_fit import (
+        fit_betas,
+        model_stature,
+        osim_lengths,
+        skel_lengths,
+        stature,
+    )
     from skel2mjcf.convert.opensim_fit import Mapping, fit_opensim_motion, segment_errors
     from skel2mjcf.convert.opensim_model import OpenSimModel
 
@@ -97,6 +103,7 @@ def _opensim_clip(path: Path, options: ConversionOptions, model: SkelModel, repo
             for name, g in zip(wanted, got, strict=True)
         }  # fmt: skip
         report["stature_m"] = stature(reference, betas)
+        report["opensim_stature_m"] = model_stature(reference, osim, betas)
     start = time.perf_counter()
     fit = fit_opensim_motion(reference, betas, osim, dict(zip(mapped, raw.T, strict=True)))
     report["fit_seconds"] = time.perf_counter() - start
@@ -143,12 +150,14 @@ def convert_motion(
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", MotionFileWarning)
         if is_table and options.osim is None:
-            columns = read_table(path).columns
-            if not _is_bsm(columns):
+            table = read_table(path)
+            if not _is_bsm(table.columns):
                 raise MotionFileError(
                     path, "not SKEL/BSM coordinates: give the .osim it was solved with (--osim)"
                 )
-            clip = read_motion(path, in_degrees=options.in_degrees, betas=options.betas,
+            degrees = rotations_in_degrees(table, list(DOF_NAMES), options.in_degrees)
+            report["notes"] += table.notes
+            clip = read_motion(path, in_degrees=degrees, betas=options.betas,
                                gender=options.gender)  # fmt: skip
             clip = _filtered(clip, options.lowpass_hz)
             report["input"] = "bsm"

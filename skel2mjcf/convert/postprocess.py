@@ -28,6 +28,7 @@ from skel2mjcf.reference import SkelReference
 
 DEFAULT_CUTOFF_HZ = 6.0
 FILTER_ORDER = 4
+EDGE_PERIODS = 3.0
 FLOOR_PERCENTILE = 20.0
 #: Travel speed below which a clip may be a treadmill trial, m/s.
 TREADMILL_TRAVEL = 0.3
@@ -47,7 +48,10 @@ def lowpass(values: np.ndarray, fps: float, cutoff: float) -> np.ndarray:
     b, a = butter(FILTER_ORDER, cutoff / (fps / 2))
     if len(values) <= 3 * max(len(a), len(b)):
         return np.asarray(values, dtype=np.float64)
-    return filtfilt(b, a, values, axis=0)
+    # Pad by odd reflection over EDGE_PERIODS periods of the cutoff (scipy's default of
+    # 15 samples is only 15 ms at 1 kHz, too short for the filter's transient to die out).
+    padlen = min(len(values) - 1, max(3 * max(len(a), len(b)), int(EDGE_PERIODS * fps / cutoff)))
+    return filtfilt(b, a, values, axis=0, padlen=padlen)
 
 
 def foot_heights(clip: MotionClip, model: SkelModel) -> tuple[np.ndarray, np.ndarray]:

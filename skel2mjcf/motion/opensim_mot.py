@@ -55,7 +55,9 @@ def _in_degrees(path: Path, header: dict[str, str], override: bool | None) -> bo
         return bool(override)
     value = header.get("indegrees")
     if value is None:
-        raise MotionFileError(path, "header has no 'inDegrees' line; pass in_degrees=True/False")
+        raise MotionFileError(
+            path, "header has no 'inDegrees' line: convert it with --in-degrees or --in-radians"
+        )
     if value.lower() not in ("yes", "no"):
         raise MotionFileError(path, f"inDegrees must be 'yes' or 'no', got {value!r}")
     return value.lower() == "yes"
