@@ -120,3 +120,30 @@ def test_convert_command_writes_clip_and_report(tmp_path, reference, legs, capsy
     for length in report["fitted_lengths"].values():
         assert abs(length["error_pct"]) < 1.0
     assert report["floor_penetration_m"] < 0.01
+
+
+def test_bsm_pelvis_translation_is_the_opensim_pelvis_origin(tmp_path, reference, legs) -> None:
+    """A BSM file written by skel2mjcf, posed by OpenSim on a BSM-convention model (the
+    fixture: SKEL's own axes and joint centres), puts every joint where SKEL does: so
+    ``pelvis_t*`` is the pelvis origin in BSM ground and ``trans = M_0·pelvis_t - J_0``."""
+    from skel2mjcf.convert.frames import to_skel
+    from skel2mjcf.convert.opensim_model import OpenSimModel
+    from skel2mjcf.convert.table import read_table
+    from skel2mjcf.motion import MotionClip, read_mot, write_mot
+    from skel2mjcf.skeleton import JOINT_NAMES
+
+    poses, trans = _walk(20)
+    clip = MotionClip(poses, trans + [0.3, 0.9, -0.2], np.zeros(10), FPS, "male")
+    path = write_mot(clip, tmp_path / "bsm.mot", in_degrees=False)
+    table = read_table(path)
+    values = {name: np.array(table.column(name)) for name in table.columns}
+    for knee in ("knee_angle_r", "knee_angle_l"):
+        values[knee] = -values[knee]  # the fixture's knees flex negatively
+    model = OpenSimModel(legs)
+    bodies = ("pelvis", "femur_r", "tibia_r", "talus_r", "femur_l", "tibia_l", "talus_l")
+    posed = model.body_poses(bodies, {n: v for n, v in values.items() if n in model.coordinates})
+    joints = reference.forward(clip.poses, clip.betas, clip.trans, skin=False,
+                               skeleton_mesh=False).joints  # fmt: skip
+    expected = joints[:, [JOINT_NAMES.index(b) for b in bodies]]
+    assert np.abs(to_skel(posed.centres) - expected).max() < 1e-6
+    assert read_mot(path).allclose(clip, atol=1e-8)

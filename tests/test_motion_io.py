@@ -9,6 +9,7 @@ import warnings
 import numpy as np
 import pytest
 
+from skel2mjcf.model_source import load_model
 from skel2mjcf.motion import (
     MotionClip,
     MotionFileError,
@@ -19,6 +20,7 @@ from skel2mjcf.motion import (
     write_mot,
     write_skel_motion,
 )
+from skel2mjcf.motion.opensim_mot import bsm_ground
 from skel2mjcf.motion.world import Z_UP_TO_Y_UP, rotate_world
 from skel2mjcf.reference import SkelReference
 from skel2mjcf.skeleton import DOF_NAMES, DOF_RANGES
@@ -151,7 +153,9 @@ def test_mot_columns_units_and_missing(tmp_path) -> None:
     assert clip.fps == 100.0
     assert np.allclose(clip.poses[:, DOF_NAMES.index("knee_angle_r")], np.pi / 2)
     assert np.allclose(clip.poses[:, DOF_NAMES.index("hip_flexion_l")], -np.pi / 6)
-    assert np.allclose(clip.trans, [[0.0, 0.9, 0.0]])  # metres, not converted
+    # pelvis_t* is the pelvis origin in BSM ground: trans = M_0·pelvis_t - J_0.
+    ground, pelvis = bsm_ground(load_model(None, "male"), np.zeros(10))
+    assert np.allclose(clip.trans, ground @ [0.0, 0.9, 0.0] - pelvis)
     assert np.count_nonzero(clip.poses) == 10
     with pytest.raises(MotionFileError, match="emg_1"):
         read_mot(path, strict=True)
@@ -244,5 +248,5 @@ def test_z_up_conversion_is_exact(random_model, random_reference: SkelReference,
     assert np.allclose(rotated.poses[:, 3:], clip.poses[:, 3:])
     path = write_skel_motion(clip, tmp_path / "zup.npz")
     assert read_skel_motion(path, z_up=True, model=random_model).allclose(rotated, atol=1e-12)
-    mot = write_mot(clip, tmp_path / "zup.mot")
+    mot = write_mot(clip, tmp_path / "zup.mot", model=random_model)
     assert read_mot(mot, z_up=True, model=random_model).allclose(rotated, atol=1e-9)

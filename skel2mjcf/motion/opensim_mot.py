@@ -4,8 +4,16 @@ Layout: a free-form text header ending with a line ``endheader`` (``inDegrees=ye
 says whether rotational columns are in degrees; ``nRows``/``nColumns`` when present are
 checked), then a line of column names, ``time`` first, then one whitespace-separated row
 per frame. The BSM coordinates are the 46 SKEL DOF names plus ``pelvis_tx``,
-``pelvis_ty``, ``pelvis_tz`` (metres, never converted), which are read as SKEL ``trans``
-(x, y, z in SKEL's Y-up world).
+``pelvis_ty``, ``pelvis_tz`` (metres).
+
+``pelvis_t*`` is what it is in every OpenSim model: the position of the pelvis origin
+(SKEL's pelvis joint) in the BSM model's ground, and BSM's angles are SKEL's. SKEL poses
+the pelvis bone at ``M_0·Rp(q)·Ra_0`` with ``M_0 = Rk_0·Ra_0ᵀ`` (SKEL_MATH.md 4.4), while
+the BSM model in its ground has it at ``Rp(q)·Ra_0``: BSM ground maps into SKEL's world
+by ``M_0`` (for the stand-in exactly OpenSim's Y-up, X-forward ground turned to face +Z).
+The posed pelvis joint is ``J_0 + trans``, so ``trans = M_0·pelvis_t - J_0(β)``;
+:func:`write_mot` writes the inverse. The round trip through OpenSim's own kinematics is
+tested with a BSM-convention ``.osim`` (``tests/test_convert_opensim.py``).
 
 Columns that are not BSM coordinates are listed in a :class:`MotionFileWarning` (or a
 :class:`MotionFileError` with ``strict=True``); missing DOFs become zero with a warning
@@ -25,15 +33,24 @@ from pathlib import Path
 import numpy as np
 
 from skel2mjcf.model import SkelModel
+from skel2mjcf.model_source import load_model
 from skel2mjcf.motion.clip import MotionClip, MotionFileError, MotionFileWarning, clip_from_file
 from skel2mjcf.motion.resample import resample_at
 from skel2mjcf.motion.world import z_up_to_y_up
+from skel2mjcf.reference import SkelReference
 from skel2mjcf.skeleton import DOF_NAMES, NUM_BETAS
 
 TRANS_COLUMNS = ("pelvis_tx", "pelvis_ty", "pelvis_tz")
 COORDINATES = DOF_NAMES + TRANS_COLUMNS
 #: Relative tolerance on the spacing of the time column (fraction of one frame).
 UNIFORM_TOLERANCE = 1e-3
+
+
+def bsm_ground(model: SkelModel, betas: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(M_0, J_0)``: BSM ground → SKEL world rotation (3, 3) and the rest pelvis joint (3,)
+    of the body ``betas`` (10,), metres (see the module doc)."""
+    state = SkelReference(model).shape_state(np.asarray(betas)[None])
+    return state.joint_frames[0, 0], state.rest_joints[0, 0]
 
 
 def _parse_header(path: Path, lines: list[str]) -> tuple[dict[str, str], int]:
@@ -180,19 +197,20 @@ def read_mot(
         raise MotionFileError(path, f"time is not increasing at row {row} (t={times[row]!r})")
     fps = round((len(times) - 1) / (times[-1] - times[0]), 6)
     file_betas = _header_betas(path, header)
+    if betas is None:
+        betas = file_betas if file_betas is not None else np.zeros(NUM_BETAS)
+    body = np.asarray(betas)
+    gender = gender if gender is not None else header.get("skel_gender")
+    if model is None:
+        model = load_model(None, gender if gender in ("male", "female") else "male")
+    ground, pelvis = bsm_ground(model, body.mean(axis=0) if body.ndim == 2 else body)
     clip = clip_from_file(
         path,
         poses=poses,
-        trans=trans,
+        trans=trans @ ground.T - pelvis,
         fps=fps,
-        betas=np.asarray(
-            betas
-            if betas is not None
-            else file_betas
-            if file_betas is not None
-            else np.zeros(NUM_BETAS)
-        ),
-        gender=gender if gender is not None else header.get("skel_gender"),
+        betas=body,
+        gender=gender,
         source=str(path),
     )
     if np.max(np.abs(steps - steps.mean())) > UNIFORM_TOLERANCE * steps.mean():
@@ -206,17 +224,27 @@ def read_mot(
     return clip
 
 
-def write_mot(clip: MotionClip, path: str | os.PathLike, in_degrees: bool = True) -> Path:
+def write_mot(
+    clip: MotionClip,
+    path: str | os.PathLike,
+    in_degrees: bool = True,
+    model: SkelModel | None = None,
+) -> Path:
     """Write ``clip`` as an OpenSim ``.mot`` of BSM coordinates (time from 0 at 1/fps).
 
     Rotational columns in degrees (``in_degrees=True``) or radians; ``pelvis_t*`` in
-    metres. Per-frame betas cannot be stored: their mean is written, with a warning.
+    metres, the pelvis origin in BSM ground (see the module doc; ``model`` gives the body,
+    default as :func:`read_mot`). Per-frame betas cannot be stored: their mean is written,
+    with a warning.
     """
     path = Path(path)
+    if model is None:
+        model = load_model(None, clip.gender or "male")
+    ground, pelvis = bsm_ground(model, clip.subject_betas)
     if clip.betas.ndim == 2:
         warnings.warn(f"{path}: per-frame betas are written as their mean", MotionFileWarning, 2)
     poses = np.rad2deg(clip.poses) if in_degrees else clip.poses
-    table = np.column_stack([clip.times, poses, clip.trans])
+    table = np.column_stack([clip.times, poses, (clip.trans + pelvis) @ ground])
     header = [
         path.stem,
         "version=1",
