@@ -9,7 +9,7 @@ from skel2mjcf.cli import main
 from skel2mjcf.convert.fit import Targets, fit_poses
 from skel2mjcf.convert.frames import OPENSIM_TO_SKEL, to_skel
 from skel2mjcf.convert.pipeline import ConversionOptions, convert_motion
-from skel2mjcf.convert.postprocess import FLOOR_PERCENTILE, foot_heights, lowpass
+from skel2mjcf.convert.postprocess import foot_heights, lowpass, step_minima
 from skel2mjcf.convert.table import read_table, rotations_in_degrees
 from skel2mjcf.model_source import load_model
 from skel2mjcf.motion import MotionClip, write_mot
@@ -125,9 +125,9 @@ def test_bsm_file_round_trip(tmp_path, reference) -> None:
     assert np.abs(back.trans - clip.trans).max() < 1e-8
     floored, report = convert_motion(path, ConversionOptions(lowpass_hz=0.0))
     assert floored.trans[:, 1] == pytest.approx(trans[:, 1] - report["floor_offset_m"])
-    lowest, _ = foot_heights(floored, reference.model)
-    # The stance foot's lowest skin point is on the floor (its 20th percentile over frames).
-    assert np.percentile(lowest[:, 1], FLOOR_PERCENTILE) == pytest.approx(0.0, abs=1e-9)
+    minima = step_minima(foot_heights(floored, reference.model))
+    # The steps' lowest skin points straddle the floor evenly (the worst miss is smallest).
+    assert minima.min() == pytest.approx(-minima.max(), abs=1e-9)
 
 
 def test_convert_cli_refuses_opensim_file_without_model(tmp_path, capsys) -> None:
@@ -177,3 +177,15 @@ def test_track_reads_conversion_options(tmp_path) -> None:
     bad = parser.parse_args([str(mot), "--osim", str(tmp_path / "missing.osim")])
     with pytest.raises(command.InputError, match="no such file"):
         command.make_jobs(bad)
+
+
+def test_floor_puts_a_lifted_walk_back_on_the_floor(reference) -> None:
+    from skel2mjcf.bundled import demo_walk_path
+    from skel2mjcf.convert.postprocess import floor_offset
+    from skel2mjcf.motion import read_motion
+
+    walk = read_motion(demo_walk_path()).slice(0, 150)  # feet within ~1 cm of y = 0
+    lifted = walk.replace(trans=walk.trans + [0.0, 0.05, 0.0])
+    own = floor_offset(walk, reference.model)
+    assert 0.0 < own < 0.01
+    assert floor_offset(lifted, reference.model) == pytest.approx(own + 0.05, abs=1e-9)

@@ -22,6 +22,7 @@ from skel2mjcf.convert.postprocess import (
     DEFAULT_CUTOFF_HZ,
     add_belt,
     floor_offset,
+    foot_heights,
     lowpass,
     treadmill_guess,
 )
@@ -175,7 +176,8 @@ def convert_motion(
         clip = clip.replace(gender=options.gender)
     report["start_time_s"] = start_time
     report["lowpass_hz"] = options.lowpass_hz
-    guess = treadmill_guess(clip, model)
+    feet = foot_heights(clip, model)  # the lowest vertices do not change below
+    guess = treadmill_guess(clip, model, feet)
     report["treadmill"] = {
         "likely": guess.likely, "pelvis_travel_speed_m_s": guess.travel_speed,
         "stance_foot_speed_m_s": guess.stance_foot_speed,
@@ -189,11 +191,11 @@ def convert_motion(
         )
     if options.treadmill_speed:
         clip = add_belt(clip, options.treadmill_speed, model)
-        after = treadmill_guess(clip, model)
+        after = treadmill_guess(clip, model, feet)
         report["treadmill"]["stance_foot_speed_with_belt_m_s"] = after.stance_foot_speed
     offset = 0.0
     if options.floor == "auto":
-        offset = floor_offset(clip, model)
+        offset = floor_offset(clip, model, feet)
         clip = clip.replace(trans=clip.trans - np.array([0.0, offset, 0.0]))
     report["floor_offset_m"] = offset
     contact = contact_report(clip, model)

@@ -5,10 +5,13 @@
   choice for gait kinematics (Winter, *Biomechanics and Motor Control of Human Movement*,
   4th ed., 2009, ch. 2). It is applied to the file's coordinates before anything is
   differentiated.
-* :func:`floor_offset` — the vertical shift that puts the feet on ``y = 0``: the lowest
-  foot skin point of each frame (pose correctives off, as MuJoCo has none) is the stance
-  foot's in every frame with a foot down; its 20th percentile over the clip is taken so
-  that flight phases of running do not lift the floor.
+* :func:`floor_offset` — the vertical shift that puts the feet on ``y = 0``. The lowest
+  foot skin point of each frame (pose correctives off, as MuJoCo has none) splits the
+  clip into steps (runs of frames with one foot lowest and within ``STEP_BAND`` of the
+  clip's lowest point; flight phases of running fall out); each step's lowest point is
+  where that foot touched the floor. The offset is the midrange of those step minima, the
+  constant that makes the worst step's miss smallest (steps cut by the clip's ends are
+  left out when at least three whole ones remain).
 * :func:`treadmill_guess` / :func:`add_belt` — a trial whose pelvis hardly travels while
   the foot on the floor moves backwards is a treadmill trial; adding the belt speed along
   the walking direction turns it into overground motion.
@@ -29,7 +32,8 @@ from skel2mjcf.reference import SkelReference
 DEFAULT_CUTOFF_HZ = 6.0
 FILTER_ORDER = 4
 EDGE_PERIODS = 3.0
-FLOOR_PERCENTILE = 20.0
+#: Height band above the clip's lowest foot point in which a foot counts as down, m.
+STEP_BAND = 0.03
 #: Travel speed below which a clip may be a treadmill trial, m/s.
 TREADMILL_TRAVEL = 0.3
 #: Backward speed of the stance foot above which it is one, m/s.
@@ -54,29 +58,43 @@ def lowpass(values: np.ndarray, fps: float, cutoff: float) -> np.ndarray:
     return filtfilt(b, a, values, axis=0, padlen=padlen)
 
 
-def foot_heights(clip: MotionClip, model: SkelModel) -> tuple[np.ndarray, np.ndarray]:
-    """Per frame, the lowest foot skin point (N, 3) and the side it belongs to (N,) 0=r."""
+def foot_heights(clip: MotionClip, model: SkelModel) -> np.ndarray:
+    """Per frame, the lowest skin point of each foot (N, 2, 3), right then left, m."""
     reference = SkelReference(model)
     feet = foot_vertices(model)
-    ids = np.concatenate([feet["r"], feet["l"]])
-    lowest = np.empty((clip.n_frames, 3))
-    side = np.empty(clip.n_frames, dtype=int)
+    lowest = np.empty((clip.n_frames, 2, 3))
     for start in range(0, clip.n_frames, _CHUNK):
         rows = slice(start, start + _CHUNK)
         verts = reference.forward(
             clip.poses[rows], clip.frame_betas[rows], clip.trans[rows], pose_correctives=False,
             skeleton_mesh=False,
-        ).skin_verts[:, ids]  # fmt: skip
-        k = np.argmin(verts[..., 1], axis=1)
-        lowest[rows] = verts[np.arange(len(k)), k]
-        side[rows] = (k >= len(feet["r"])).astype(int)
-    return lowest, side
+        ).skin_verts  # fmt: skip
+        for f, side in enumerate(("r", "l")):
+            foot = verts[:, feet[side]]
+            k = np.argmin(foot[..., 1], axis=1)
+            lowest[rows, f] = foot[np.arange(len(k)), k]
+    return lowest
 
 
-def floor_offset(clip: MotionClip, model: SkelModel) -> float:
+def step_minima(feet: np.ndarray) -> np.ndarray:
+    """Lowest height of each step (see module doc) from :func:`foot_heights`' output."""
+    band = feet[..., 1].min() + STEP_BAND
+    whole, cut = [], []
+    for f in range(2):
+        height = feet[:, f, 1]
+        down = height < band
+        breaks = np.flatnonzero(np.diff(down.astype(int)) != 0) + 1
+        for run in np.split(np.arange(len(height)), breaks):
+            if down[run[0]]:
+                edge = run[0] == 0 or run[-1] == len(height) - 1
+                (cut if edge else whole).append(height[run].min())
+    return np.array(whole if len(whole) >= 3 else whole + cut)
+
+
+def floor_offset(clip: MotionClip, model: SkelModel, feet: np.ndarray | None = None) -> float:
     """Height (m) to subtract from ``trans[:, 1]`` so that the stance foot touches y = 0."""
-    lowest, _ = foot_heights(clip, model)
-    return float(np.percentile(lowest[:, 1], FLOOR_PERCENTILE))
+    minima = step_minima(foot_heights(clip, model) if feet is None else feet)
+    return float(0.5 * (minima.min() + minima.max()))
 
 
 def walking_direction(clip: MotionClip, reference: SkelReference) -> np.ndarray:
@@ -102,13 +120,19 @@ class TreadmillGuess:
     likely: bool
 
 
-def treadmill_guess(clip: MotionClip, model: SkelModel) -> TreadmillGuess:
-    """Look for a treadmill trial (see module doc)."""
+def treadmill_guess(
+    clip: MotionClip, model: SkelModel, feet: np.ndarray | None = None
+) -> TreadmillGuess:
+    """Look for a treadmill trial (see module doc). ``feet``: :func:`foot_heights` of the
+    clip, or of the same clip before a belt or floor shift (the lowest points stay the same
+    vertices)."""
     reference = SkelReference(model)
     direction = walking_direction(clip, reference)
     travel = clip.trans[-1] - clip.trans[0]
     travel_speed = float(abs(travel @ direction) / max(clip.duration, 1e-9))
-    lowest, side = foot_heights(clip, model)
+    feet = foot_heights(clip, model) if feet is None else feet
+    side = np.argmin(feet[..., 1], axis=1)  # the foot lowest in each frame, 0 = right
+    lowest = feet[np.arange(len(side)), side]
     out = reference.forward(clip.poses, clip.frame_betas, clip.trans, skin=False,
                             skeleton_mesh=False)  # fmt: skip
     talus = np.where(side[:, None] == 0, out.joints[:, 3], out.joints[:, 8])
