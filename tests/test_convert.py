@@ -125,9 +125,10 @@ def test_bsm_file_round_trip(tmp_path, reference) -> None:
     assert np.abs(back.trans - clip.trans).max() < 1e-8
     floored, report = convert_motion(path, ConversionOptions(lowpass_hz=0.0))
     assert floored.trans[:, 1] == pytest.approx(trans[:, 1] - report["floor_offset_m"])
-    minima = step_minima(foot_heights(floored, reference.model))
-    # The steps' lowest skin points straddle the floor evenly (the worst miss is smallest).
-    assert minima.min() == pytest.approx(-minima.max(), abs=1e-9)
+    feet = foot_heights(floored, reference.model)
+    # Random poses have no foot resting 0.1 s: the clip's lowest foot point goes on y = 0.
+    assert len(step_minima(feet, floored.fps)) == 0
+    assert feet[..., 1].min() == pytest.approx(0.0, abs=1e-9)
 
 
 def test_convert_cli_refuses_opensim_file_without_model(tmp_path, capsys) -> None:
@@ -184,8 +185,9 @@ def test_floor_puts_a_lifted_walk_back_on_the_floor(reference) -> None:
     from skel2mjcf.convert.postprocess import floor_offset
     from skel2mjcf.motion import read_motion
 
-    walk = read_motion(demo_walk_path()).slice(0, 150)  # feet within ~1 cm of y = 0
+    # The bundled walk's steps bottom out 0.2 cm (left) and 1.1-1.2 cm (right) above y = 0.
+    walk = read_motion(demo_walk_path()).slice(0, 150)
     lifted = walk.replace(trans=walk.trans + [0.0, 0.05, 0.0])
     own = floor_offset(walk, reference.model)
-    assert 0.0 < own < 0.01
+    assert 0.002 <= own <= 0.012
     assert floor_offset(lifted, reference.model) == pytest.approx(own + 0.05, abs=1e-9)

@@ -7,10 +7,10 @@
   differentiated.
 * :func:`floor_offset` — the vertical shift that puts the feet on ``y = 0``. The lowest
   foot skin point of each frame (pose correctives off, as MuJoCo has none) splits the
-  clip into steps (runs of frames with one foot lowest and within ``STEP_BAND`` of the
-  clip's lowest point; flight phases of running fall out); each step's lowest point is
-  where that foot touched the floor. The offset is the midrange of those step minima, the
-  constant that makes the worst step's miss smallest (steps cut by the clip's ends are
+  clip into steps (runs of at least ``MIN_STEP_S`` in which a foot is within
+  ``STEP_BAND`` of the clip's lowest point; flight phases of running and a swinging toe
+  brushing the band fall out); each step's lowest point is where that foot touched the
+  floor. The offset is the median of those step minima (steps cut by the clip's ends are
   left out when at least three whole ones remain).
 * :func:`treadmill_guess` / :func:`add_belt` — a trial whose pelvis hardly travels while
   the foot on the floor moves backwards is a treadmill trial; adding the belt speed along
@@ -34,6 +34,9 @@ FILTER_ORDER = 4
 EDGE_PERIODS = 3.0
 #: Height band above the clip's lowest foot point in which a foot counts as down, m.
 STEP_BAND = 0.03
+#: Shortest stay of a foot in the band that counts as a step, s (stance lasts longer
+#: even in sprinting).
+MIN_STEP_S = 0.1
 #: Travel speed below which a clip may be a treadmill trial, m/s.
 TREADMILL_TRAVEL = 0.3
 #: Backward speed of the stance foot above which it is one, m/s.
@@ -76,16 +79,17 @@ def foot_heights(clip: MotionClip, model: SkelModel) -> np.ndarray:
     return lowest
 
 
-def step_minima(feet: np.ndarray) -> np.ndarray:
+def step_minima(feet: np.ndarray, fps: float) -> np.ndarray:
     """Lowest height of each step (see module doc) from :func:`foot_heights`' output."""
     band = feet[..., 1].min() + STEP_BAND
+    shortest = max(2, round(MIN_STEP_S * fps))
     whole, cut = [], []
     for f in range(2):
         height = feet[:, f, 1]
         down = height < band
         breaks = np.flatnonzero(np.diff(down.astype(int)) != 0) + 1
         for run in np.split(np.arange(len(height)), breaks):
-            if down[run[0]]:
+            if down[run[0]] and len(run) >= shortest:
                 edge = run[0] == 0 or run[-1] == len(height) - 1
                 (cut if edge else whole).append(height[run].min())
     return np.array(whole if len(whole) >= 3 else whole + cut)
@@ -93,8 +97,10 @@ def step_minima(feet: np.ndarray) -> np.ndarray:
 
 def floor_offset(clip: MotionClip, model: SkelModel, feet: np.ndarray | None = None) -> float:
     """Height (m) to subtract from ``trans[:, 1]`` so that the stance foot touches y = 0."""
-    minima = step_minima(foot_heights(clip, model) if feet is None else feet)
-    return float(0.5 * (minima.min() + minima.max()))
+    minima = step_minima(foot_heights(clip, model) if feet is None else feet, clip.fps)
+    if len(minima) == 0:  # no foot stays down long enough: the lowest point goes on y = 0
+        return float((foot_heights(clip, model) if feet is None else feet)[..., 1].min())
+    return float(np.median(minima))
 
 
 def walking_direction(clip: MotionClip, reference: SkelReference) -> np.ndarray:
