@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from skel2mjcf.cli import main
-from skel2mjcf.convert.pipeline import ConversionOptions, convert_motion
+from skel2mjcf.convert.pipeline import ConversionOptions, convert_motion, load_clip_for_tracking
 from skel2mjcf.model_source import load_model
 from skel2mjcf.reference import SkelReference
 from skel2mjcf.skeleton import DOF_NAMES
@@ -115,6 +115,8 @@ def test_convert_command_writes_clip_and_report(tmp_path, reference, legs, capsy
     data = np.load(out)
     assert data["poses"].shape == (40, 46) and data["trans"].shape == (40, 3)
     assert float(data["mass"]) == pytest.approx(35.0)  # 7 bodies of 5 kg
+    clip, mass = load_clip_for_tracking(out, ConversionOptions())  # what track builds
+    assert mass == pytest.approx(35.0) and np.allclose(clip.betas, data["betas"])
     report = json.loads(out.with_suffix(".report.json").read_text())
     # The fixture is the stand-in's own legs: fitted β reproduce its lengths.
     for length in report["fitted_lengths"].values():

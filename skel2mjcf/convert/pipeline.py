@@ -120,7 +120,9 @@ def _opensim_clip(path: Path, options: ConversionOptions, model: SkelModel, repo
     from skel2mjcf.convert.fit import clipped_dofs
 
     report["clipped_dofs_frames"] = clipped_dofs(fit.solution.poses, fit.targets.free)
-    report["mass_kg"] = osim.mass
+    report["opensim_mass_kg"] = osim.mass
+    if options.fit_betas:
+        report["mass_kg"] = osim.mass  # the subject's body: fitted β and the model's mass
     report["notes"] += table.notes
     gender = options.gender
     return clip_from_file(
@@ -212,9 +214,24 @@ def convert_motion(
     return clip, report
 
 
-def load_clip_for_tracking(path: str | os.PathLike, options: ConversionOptions) -> MotionClip:
-    """The clip ``track`` follows: converted on the fly when ``options`` ask for it
-    (an ``--osim`` model, fitted β, a treadmill speed), else read as it is."""
+def clip_mass(path: str | os.PathLike) -> float | None:
+    """The subject's ``mass`` (kg) stored in a SKEL ``.npz`` clip by ``convert``, or None."""
+    path = Path(path)
+    if path.suffix.lower() != ".npz":
+        return None
+    with np.load(path, allow_pickle=False) as data:
+        return float(data["mass"]) if "mass" in data.files else None
+
+
+def load_clip_for_tracking(
+    path: str | os.PathLike, options: ConversionOptions
+) -> tuple[MotionClip, float | None]:
+    """The clip ``track`` follows and the subject's mass (kg, or None: the body's own).
+
+    Converted on the fly when ``options`` ask for it (an ``--osim`` model, fitted β, a
+    treadmill speed); else read as it is, with the mass a converted ``.npz`` carries.
+    """
     if options.osim is None and not options.fit_betas and not options.treadmill_speed:
-        return read_motion(path)
-    return convert_motion(path, options)[0]
+        return read_motion(path), clip_mass(path)
+    clip, report = convert_motion(path, options)
+    return clip, report["mass_kg"] if options.fit_betas else None

@@ -153,11 +153,12 @@ def make_jobs(args: argparse.Namespace) -> list[Job]:
 
 @lru_cache(maxsize=4)
 def _built(betas: tuple[float, ...], gender: str, model_dir: str | None,
-           strength: float | None, visuals: bool):  # fmt: skip
+           strength: float | None, visuals: bool, mass: float | None = None):  # fmt: skip
     from skel2mjcf.mjcf import build
 
     model = load_model(model_dir, gender)
-    return build(np.array(betas), model=model, strength=strength, skin=visuals, bones=visuals)
+    return build(np.array(betas), model=model, strength=strength, skin=visuals, bones=visuals,
+                 mass=mass)  # fmt: skip
 
 
 def run_job(job: Job) -> tuple[Job, dict]:
@@ -165,16 +166,17 @@ def run_job(job: Job) -> tuple[Job, dict]:
     from skel2mjcf.tracking.metrics import tracking_report
     from skel2mjcf.tracking.tracker import scene_model, track
 
-    clip = load_clip_for_tracking(job.clip_path, job.conversion)
+    clip, mass = load_clip_for_tracking(job.clip_path, job.conversion)
     gender = job.gender or clip.gender or "male"
     betas = job.betas if job.betas is not None else tuple(clip.subject_betas)
-    built = _built(betas, gender, job.model_dir, job.strength, job.video)
+    built = _built(betas, gender, job.model_dir, job.strength, job.video, mass)
     result = track(clip, built, residual=job.residual, gains=Gains(omega=job.omega),
                    duration=job.duration, toe_contact=job.toe_contact, balance=job.balance,
                    root_smoothing=job.root_smoothing)  # fmt: skip
     report = tracking_report(result)
     report["gender"] = gender
     report["betas"] = [float(b) for b in betas]
+    report["subject_mass_kg"] = mass
     out = Path(job.out_dir)
     out.mkdir(parents=True, exist_ok=True)
     if job.plot:
