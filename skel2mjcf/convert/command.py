@@ -109,7 +109,8 @@ def summary(report: dict) -> str:
                 f"  {bone:<10} {e['position_mm_mean']:6.1f} {e['position_mm_max']:6.1f} mm  "
                 f"{e['orientation_deg_mean']:5.1f} {e['orientation_deg_max']:5.1f} deg"
             )
-        lines.append(f"unmapped coordinates: {', '.join(report['unmapped_coordinates']) or '-'}")
+        for key in ("unmapped_coordinates", "unmapped_bodies", "ignored_columns"):
+            lines.append(f"{key.replace('_', ' ')}: {', '.join(report[key]) or '-'}")
         clipped = report["clipped_dofs_frames"]
         lines.append("DOFs at a range limit (frames): "
                      + (", ".join(f"{k} {v}" for k, v in clipped.items()) or "none"))  # fmt: skip
