@@ -10,9 +10,9 @@ from skel2mjcf.convert.fit import Targets, fit_poses
 from skel2mjcf.convert.frames import OPENSIM_TO_SKEL, to_skel
 from skel2mjcf.convert.pipeline import ConversionOptions, convert_motion
 from skel2mjcf.convert.postprocess import foot_heights, lowpass, step_minima
-from skel2mjcf.convert.table import read_table, rotations_in_degrees
 from skel2mjcf.model_source import load_model
 from skel2mjcf.motion import MotionClip, write_mot
+from skel2mjcf.motion.opensim_table import read_table, rotations_in_degrees
 from skel2mjcf.reference import SkelReference
 from skel2mjcf.skeleton import DOF_RANGES
 
@@ -48,7 +48,7 @@ def test_sto_saying_radians_but_holding_degrees(tmp_path) -> None:
 def test_repeated_coordinate_column_is_an_error(tmp_path) -> None:
     path = tmp_path / "dup.mot"
     path.write_text("inDegrees=yes\nendheader\ntime\tknee_angle_r\tknee_angle_r\n0 1 2\n0.1 1 2\n")
-    with pytest.raises(ValueError, match="appear twice"):
+    with pytest.raises(ValueError, match="duplicate coordinate"):
         read_table(path, ("knee_angle_r",))
 
 

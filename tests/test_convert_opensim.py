@@ -130,8 +130,8 @@ def test_bsm_pelvis_translation_is_the_opensim_pelvis_origin(tmp_path, reference
     ``pelvis_t*`` is the pelvis origin in BSM ground and ``trans = M_0·pelvis_t - J_0``."""
     from skel2mjcf.convert.frames import to_skel
     from skel2mjcf.convert.opensim_model import OpenSimModel
-    from skel2mjcf.convert.table import read_table
     from skel2mjcf.motion import MotionClip, read_mot, write_mot
+    from skel2mjcf.motion.opensim_table import read_table
     from skel2mjcf.skeleton import JOINT_NAMES
 
     poses, trans = _walk(20)

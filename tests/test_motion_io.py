@@ -179,7 +179,6 @@ def test_mot_bad_files(tmp_path) -> None:
     cases = {
         "noend.mot": "inDegrees=yes\ntime\tknee_angle_r\n0 0\n",
         "notime.mot": "inDegrees=yes\nendheader\nframe\tknee_angle_r\n0 0\n",
-        "units.mot": "endheader\ntime\tknee_angle_r\n0 0\n0.1 0\n",
         "rows.mot": "nRows=9\ninDegrees=no\nendheader\ntime\tknee_angle_r\n0 0\n0.1 0\n",
         "truncated.mot": "inDegrees=no\nendheader\ntime\tknee_angle_r\n0 0\n0.1\n",
         "nan.mot": "inDegrees=no\nendheader\ntime\tknee_angle_r\n0 0\n0.1 nan\n",
@@ -190,7 +189,6 @@ def test_mot_bad_files(tmp_path) -> None:
     messages = {
         "noend.mot": "endheader",
         "notime.mot": "'time'",
-        "units.mot": "inDegrees",
         "rows.mot": "nrows=9",
         "truncated.mot": "line 5",
         "nan.mot": "NaN",
@@ -204,6 +202,10 @@ def test_mot_bad_files(tmp_path) -> None:
         with pytest.raises(MotionFileError, match=messages[name]) as info:
             read_mot(path)
         assert name in str(info.value)
+    simm = tmp_path / "simm.mot"  # no inDegrees line: inferred, with a warning
+    simm.write_text("endheader\ntime\tknee_angle_r\n0 0\n0.1 90\n")
+    with pytest.warns(MotionFileWarning, match="no inDegrees"):
+        assert read_mot(simm).poses[1, DOF_NAMES.index("knee_angle_r")] == pytest.approx(np.pi / 2)
     good = tmp_path / "good.mot"
     _write_table(good, ["time", "knee_angle_r"], ok_rows, header="inDegrees=no")
     assert read_mot(good).n_frames == 4

@@ -26,16 +26,16 @@ from skel2mjcf.convert.postprocess import (
     lowpass,
     treadmill_guess,
 )
-from skel2mjcf.convert.table import read_table, rotations_in_degrees
 from skel2mjcf.model import SkelModel
 from skel2mjcf.model_source import load_model
 from skel2mjcf.motion import read_motion
 from skel2mjcf.motion.clip import MotionClip, MotionFileError, MotionFileWarning, clip_from_file
 from skel2mjcf.motion.contact import contact_report
 from skel2mjcf.motion.opensim_mot import COORDINATES
+from skel2mjcf.motion.opensim_table import read_table, rotations_in_degrees
 from skel2mjcf.motion.resample import unwrap_pelvis
 from skel2mjcf.reference import SkelReference
-from skel2mjcf.skeleton import DOF_NAMES, NUM_BETAS
+from skel2mjcf.skeleton import NUM_BETAS
 
 #: Fewest SKEL coordinate names that make a file a BSM file.
 BSM_MIN_COLUMNS = 30
@@ -158,9 +158,7 @@ def convert_motion(
                 raise MotionFileError(
                     path, "not SKEL/BSM coordinates: give the .osim it was solved with (--osim)"
                 )
-            degrees = rotations_in_degrees(table, list(DOF_NAMES), options.in_degrees)
-            report["notes"] += table.notes
-            clip = read_motion(path, in_degrees=degrees, betas=options.betas,
+            clip = read_motion(path, in_degrees=options.in_degrees, betas=options.betas,
                                gender=options.gender)  # fmt: skip
             clip = _filtered(clip, options.lowpass_hz)
             report["input"] = "bsm"

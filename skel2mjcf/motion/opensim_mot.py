@@ -35,6 +35,7 @@ import numpy as np
 from skel2mjcf.model import SkelModel
 from skel2mjcf.model_source import load_model
 from skel2mjcf.motion.clip import MotionClip, MotionFileError, MotionFileWarning, clip_from_file
+from skel2mjcf.motion.opensim_table import read_table, rotations_in_degrees
 from skel2mjcf.motion.resample import resample_at
 from skel2mjcf.motion.world import z_up_to_y_up
 from skel2mjcf.reference import SkelReference
@@ -51,79 +52,6 @@ def bsm_ground(model: SkelModel, betas: np.ndarray) -> tuple[np.ndarray, np.ndar
     of the body ``betas`` (10,), metres (see the module doc)."""
     state = SkelReference(model).shape_state(np.asarray(betas)[None])
     return state.joint_frames[0, 0], state.rest_joints[0, 0]
-
-
-def _parse_header(path: Path, lines: list[str]) -> tuple[dict[str, str], int]:
-    """The ``key=value`` header entries (lower-case keys) and the index of ``endheader``."""
-    header: dict[str, str] = {}
-    for index, line in enumerate(lines):
-        text = line.strip()
-        if text.lower() == "endheader":
-            return header, index
-        key, sep, value = text.partition("=")
-        if sep:
-            header[key.strip().lower()] = value.strip()
-    raise MotionFileError(path, "no 'endheader' line: not an OpenSim .mot/.sto file")
-
-
-def _in_degrees(path: Path, header: dict[str, str], override: bool | None) -> bool:
-    """Whether rotational columns are in degrees (``override`` wins over the header)."""
-    if override is not None:
-        return bool(override)
-    value = header.get("indegrees")
-    if value is None:
-        raise MotionFileError(
-            path, "header has no 'inDegrees' line: convert it with --in-degrees or --in-radians"
-        )
-    if value.lower() not in ("yes", "no"):
-        raise MotionFileError(path, f"inDegrees must be 'yes' or 'no', got {value!r}")
-    return value.lower() == "yes"
-
-
-def _parse_table(path: Path, lines: list[str], start: int) -> tuple[list[str], np.ndarray]:
-    """Column names and the (rows, columns) float table following line ``start``."""
-    body = [(n + 1, line.split()) for n, line in enumerate(lines) if n >= start and line.strip()]
-    if not body:
-        raise MotionFileError(path, "no column-name line after 'endheader'")
-    (_, names), rows = body[0], body[1:]
-    if names[0].lower() != "time":
-        raise MotionFileError(path, f"the first column must be 'time', got {names[0]!r}")
-    duplicates = sorted({name for name in names if names.count(name) > 1})
-    if duplicates:
-        raise MotionFileError(path, f"duplicate columns: {', '.join(duplicates)}")
-    if not rows:
-        raise MotionFileError(path, "no data rows")
-    table = np.empty((len(rows), len(names)))
-    for row, (line_no, fields) in enumerate(rows):
-        if len(fields) != len(names):
-            raise MotionFileError(
-                path,
-                f"line {line_no} has {len(fields)} values but there are {len(names)} columns"
-                " (truncated file?)",
-            )
-        try:
-            table[row] = [float(field) for field in fields]
-        except ValueError as exc:
-            raise MotionFileError(path, f"line {line_no}: {exc}") from exc
-    bad = np.argwhere(~np.isfinite(table))
-    if len(bad):
-        row, column = bad[0]
-        raise MotionFileError(
-            path, f"row {row} (line {rows[row][0]}) has NaN/inf in '{names[column]}'"
-        )
-    return names, table
-
-
-def _check_counts(path: Path, header: dict[str, str], names: list[str], table: np.ndarray) -> None:
-    """``nRows``/``nColumns`` from the header, when given, must match the table."""
-    for key, actual in (("nrows", table.shape[0]), ("ncolumns", len(names))):
-        if key in header:
-            try:
-                stated = int(header[key])
-            except ValueError as exc:
-                raise MotionFileError(path, f"{key} is not an integer: {header[key]!r}") from exc
-            if stated != actual:
-                raise MotionFileError(path, f"header says {key}={stated} but the file has {actual}")
 
 
 def _header_betas(path: Path, header: dict[str, str]) -> np.ndarray | None:
@@ -153,19 +81,19 @@ def read_mot(
 
     ``betas``/``gender`` give the body (the file's ``skel_betas``/``skel_gender`` header
     lines when omitted, else the mean shape and no gender). ``strict=True`` turns unknown
-    columns into an error. ``in_degrees`` overrides the header's ``inDegrees``.
+    columns into an error. ``in_degrees`` overrides the header's ``inDegrees`` (without
+    one, the units are inferred: :func:`~skel2mjcf.motion.opensim_table.rotations_in_degrees`).
     ``z_up=True`` rotates a Z-up clip into SKEL's Y-up world (see
     :mod:`skel2mjcf.motion.world`; ``model`` gives the pelvis axes).
     """
     path = Path(path)
-    try:
-        lines = path.read_text().splitlines()
-    except (OSError, UnicodeDecodeError) as exc:
-        raise MotionFileError(path, f"cannot read file ({exc})") from exc
-    header, end = _parse_header(path, lines)
-    degrees = _in_degrees(path, header, in_degrees)
-    names, table = _parse_table(path, lines, end + 1)
-    _check_counts(path, header, names, table)
+    parsed = read_table(path, COORDINATES)
+    degrees = rotations_in_degrees(parsed, list(DOF_NAMES), in_degrees)
+    for note in parsed.notes:
+        warnings.warn(f"{path}: {note}", MotionFileWarning, 2)
+    header = parsed.header
+    names = ["time", *parsed.columns]
+    table = np.column_stack([parsed.times, parsed.values])
 
     unknown = [name for name in names[1:] if name not in COORDINATES]
     if unknown:
@@ -188,13 +116,8 @@ def read_mot(
     if degrees:
         poses = np.deg2rad(poses)
 
-    times = table[:, 0]
-    if len(times) < 2:
-        raise MotionFileError(path, "need at least two rows to know the frame rate")
+    times = table[:, 0]  # increasing, at least two (checked by read_table)
     steps = np.diff(times)
-    if np.any(steps <= 0):
-        row = int(np.argmax(steps <= 0)) + 1
-        raise MotionFileError(path, f"time is not increasing at row {row} (t={times[row]!r})")
     fps = round((len(times) - 1) / (times[-1] - times[0]), 6)
     file_betas = _header_betas(path, header)
     if betas is None:

@@ -79,8 +79,6 @@ def _rows(path: Path, lines: list[str], start: int) -> tuple[list[str], np.ndarr
     (_, names), rows = body[0], body[1:]
     if names[0].lower() != "time":
         raise MotionFileError(path, f"the first column must be 'time', got {names[0]!r}")
-    if len(rows) < 2:
-        raise MotionFileError(path, "need at least two data rows to know the frame rate")
     table = np.empty((len(rows), len(names)))
     for row, (line_no, fields) in enumerate(rows):
         if len(fields) != len(names):
@@ -130,7 +128,9 @@ def read_table(path: str | os.PathLike, coordinates: tuple[str, ...] = ()) -> Co
         keep.append(index)
     clashing = sorted(set(repeated) & set(coordinates))
     if clashing:
-        raise MotionFileError(path, f"coordinate columns appear twice: {', '.join(clashing)}")
+        raise MotionFileError(path, f"duplicate coordinate columns: {', '.join(clashing)}")
+    if table.shape[0] < 2:
+        raise MotionFileError(path, "need at least two rows to know the frame rate")
     if repeated:
         notes.append(f"ignored repeated columns: {', '.join(sorted(set(repeated)))}")
     times = table[:, 0]
