@@ -2,8 +2,7 @@
 
 ``skel2mjcf --betas b.npy ...`` generates MuJoCo models (the main job); a few
 subcommands (``skel2mjcf track ...``, ``skel2mjcf render ...``, ``skel2mjcf export ...``)
-do the rest. Each command
-lives in its own module exposing ``add_arguments(parser)`` and ``run(args) -> int``.
+do the rest. Each command lives in its own module exposing ``add_arguments(parser)`` and ``run(args) -> int``.
 """
 
 from __future__ import annotations
@@ -17,6 +16,10 @@ from skel2mjcf import __version__
 
 #: Subcommand name -> (module, one-line help).
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
+    "convert": (
+        "skel2mjcf.convert.command",
+        "fit an OpenSim motion (.mot/.sto + .osim) to SKEL and write a SKEL clip",
+    ),
     "export": (
         "skel2mjcf.export_command",
         "one mesh file per frame of a motion: SKEL's skin posed through MuJoCo",
