@@ -1,5 +1,6 @@
-"""The numpy SKEL reference: identities, geometry of single DOFs, batching, and agreement
-with a deliberately different, slow, loop-based implementation of SKEL_MATH.md section 4."""
+"""The numpy SKEL reference: identities, geometry of single DOFs, batching and input checks.
+
+Agreement of every output with a second implementation is in ``test_reference_by_hand.py``."""
 
 from __future__ import annotations
 
@@ -9,7 +10,6 @@ from scipy.spatial.transform import Rotation
 
 from skel2mjcf.model import SkelModel
 from skel2mjcf.reference import (
-    PoseInputError,
     SkelReference,
     axis_angle_rotation,
     pelvis_angles,
@@ -17,130 +17,12 @@ from skel2mjcf.reference import (
     scapula_offset,
     spine_offset,
 )
-from skel2mjcf.skeleton import DOF_AXIS_LOCAL, DOF_JOINT, DOF_RANGES, JOINT_DOFS, SMPL_CORRESP
+from skel2mjcf.skeleton import DOF_JOINT, DOF_RANGES
+from skel2mjcf.validation import InputError
 
 
 def random_poses(rng: np.random.Generator, count: int) -> np.ndarray:
     return rng.uniform(DOF_RANGES[:, 0], DOF_RANGES[:, 1], size=(count, 46))
-
-
-# --------------------------------------------------------------------------- slow reference
-def slow_forward(model: SkelModel, q: np.ndarray, beta: np.ndarray, trans: np.ndarray) -> dict:
-    """One frame of SKEL, written independently with explicit loops and scipy rotations."""
-    parents, children = model.parents, model.children
-    v_shaped = model.skin_template_v + np.tensordot(model.shapedirs, beta, axes=([2], [0]))
-    joints = model.J_regressor_osim @ v_shaped
-    local = [joints[0]] + [joints[i] - joints[parents[i]] for i in range(1, 24)]
-    a = [model.apose_rel_transfo[i][:3, 3] for i in range(24)]
-    ra = [model.apose_rel_transfo[i][:3, :3] for i in range(24)]
-
-    def align(u: np.ndarray, w: np.ndarray) -> np.ndarray:
-        u, w = u / np.linalg.norm(u), w / np.linalg.norm(w)
-        v = np.cross(u, w)
-        c = float(u @ w)
-        s = np.linalg.norm(v) + 2.220446e-16
-        k = np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
-        return np.eye(3) + k + k @ k * (1 - c) / s**2
-
-    rk = []
-    for i in range(24):
-        bone = local[children[i]].copy()
-        osim = a[children[i]].copy()
-        if i in (16, 21):
-            bone = bone + local[children[i + 1]]
-            osim = osim + a[children[i + 1]]
-        if i == 12:
-            bone = local[children[11]]
-        base = model.per_joint_rot[i]
-        g = np.eye(3) if i in (0, 5, 10, 13, 18, 23) else align(base @ osim, bone)
-        rk.append(g @ base)
-
-    rot = []
-    for i in range(24):
-        rp = np.eye(3)
-        for k in JOINT_DOFS[i]:
-            rp = Rotation.from_rotvec(q[k] * DOF_AXIS_LOCAL[k]).as_matrix() @ rp
-        rot.append(rk[i] @ ra[i].T @ rp @ ra[i] @ rk[i].T)
-
-    def arc(alpha: float, length: float) -> tuple[float, float]:
-        if abs(alpha) < 1e-5:
-            return length * alpha / 2, length * (1 - alpha**2 / 6)
-        return length / alpha * (1 - np.cos(alpha)), length / alpha * np.sin(alpha)
-
-    t = [np.array(v, dtype=float) for v in local]
-    for joint, bend, ext, parent_joint in ((11, 17, 18, 0), (12, 20, 21, 11), (13, 23, 24, 12)):
-        length = abs(joints[joint][1] - joints[parent_joint][1])
-        xb, yb = arc(q[bend], length)
-        xe, ye = arc(q[ext], length)
-        t[joint] = t[joint] + np.array([-xb, yb + ye, -xe]) - np.array([0, 2 * length, 0])
-    w = np.linalg.norm(joints[19] - joints[14])
-    h = np.linalg.norm(joints[12] - joints[11])
-
-    def s_r(ab: float, el: float) -> np.ndarray:
-        return np.array([-(w / 4) * np.cos(el - np.pi / 4) * np.cos(ab),
-                         -(h / 2) * np.sin(el - np.pi / 4), (w / 4) * np.sin(ab)])  # fmt: skip
-
-    def s_l(ab: float, el: float) -> np.ndarray:
-        return np.array([(w / 4) * np.cos(-el - np.pi / 4) * np.cos(-ab),
-                         -(h / 2) * np.sin(-el - np.pi / 4), (w / 4) * np.sin(-ab)])  # fmt: skip
-
-    t[14] = t[14] + s_r(q[26], q[27]) - s_r(0, 0)
-    t[19] = t[19] + s_l(q[36], q[37]) - s_l(0, 0)
-
-    glob = []
-    for i in range(24):
-        g = np.eye(4)
-        g[:3, :3], g[:3, 3] = rot[i], t[i]
-        glob.append(g if i == 0 else glob[parents[i]] @ g)
-
-    smpl = [np.eye(3) for _ in range(24)]
-    for i in range(24):
-        smpl[SMPL_CORRESP[i]] = rot[i]
-    feature = np.concatenate([(r - np.eye(3)).ravel() for r in smpl[1:]])
-    v_pd = v_shaped + (model.posedirs.reshape(-1, 207) @ feature).reshape(-1, 3)
-
-    def lbs(weights: np.ndarray, transforms: list[np.ndarray], pts: np.ndarray) -> np.ndarray:
-        out = np.zeros_like(pts)
-        for v in range(len(pts)):
-            m = sum(weights[v, i] * transforms[i] for i in np.flatnonzero(weights[v]))
-            out[v] = m[:3, :3] @ pts[v] + m[:3, 3]
-        return out
-
-    skinning = []
-    for i in range(24):
-        shift = np.eye(4)
-        shift[:3, 3] = -joints[i]
-        skinning.append(glob[i] @ shift)
-    skin = lbs(model.skin_weights, skinning, v_pd) + trans
-
-    ref = SkelReference(model)
-    scale = ref.bone_scales(beta)[0]
-    align_t = []
-    for i in range(24):
-        k = np.eye(4)
-        k[:3, :3], k[:3, 3] = rk[i], joints[i]
-        align_t.append(k @ np.diag(np.append(scale[i], 1.0)))
-    v_align = lbs(model.skel_weights_rigid, align_t, model.skel_template_v)
-    skel = lbs(model.skel_weights, skinning, v_align) + trans
-    return {
-        "joints": np.array([g[:3, 3] for g in glob]) + trans,
-        "joints_ori": np.array([glob[i][:3, :3] @ rk[i] for i in range(24)]),
-        "skin_verts": skin,
-        "skel_verts": skel,
-    }
-
-
-def test_agrees_with_slow_loop_implementation(random_model: SkelModel) -> None:
-    ref = SkelReference(random_model)
-    rng = np.random.default_rng(1)
-    poses = random_poses(rng, 2)
-    betas = rng.normal(size=(2, 10))
-    trans = rng.normal(size=(2, 3))
-    fast = ref.forward(poses, betas, trans)
-    for b in range(2):
-        slow = slow_forward(random_model, poses[b], betas[b], trans[b])
-        for key in ("joints", "joints_ori", "skin_verts", "skel_verts"):
-            np.testing.assert_allclose(getattr(fast, key)[b], slow[key], atol=1e-10, rtol=0)
 
 
 # ------------------------------------------------------------------------------ identities
@@ -292,7 +174,7 @@ def test_float32_inputs_are_computed_in_float64(random_model: SkelModel) -> None
     ],
 )
 def test_bad_inputs_raise_clear_errors(random_model, poses, betas, trans, message) -> None:
-    with pytest.raises(PoseInputError, match=message):
+    with pytest.raises(InputError, match=message):
         SkelReference(random_model).forward(poses, betas, trans)
 
 
