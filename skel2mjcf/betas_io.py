@@ -21,11 +21,12 @@ from pathlib import Path
 import numpy as np
 
 from skel2mjcf.skeleton import NUM_BETAS
+from skel2mjcf.validation import InputError
 
 TEXT_SUFFIXES = (".txt", ".csv", ".dat")
 
 
-class BetasError(ValueError):
+class BetasError(InputError):
     """A β file that cannot be used; the message names the file and the problem."""
 
 

@@ -30,14 +30,11 @@ from skel2mjcf.mjcf.inertia import DEFAULT_DENSITY, format_mass_fraction_table
 from skel2mjcf.mjcf.kinematic_tree import ROOTS
 from skel2mjcf.model import GENDERS, MODEL_DIR_ENV, ModelFileError, SkelModel
 from skel2mjcf.model_source import load_model
+from skel2mjcf.validation import InputError
 from skel2mjcf.write import check_name
 
 EXIT_BAD_INPUT = 2
 EXIT_FAILED = 1
-
-
-class InputError(ValueError):
-    """A command-line input that cannot be used (exit status 2)."""
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

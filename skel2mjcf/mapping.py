@@ -29,6 +29,7 @@ from skel2mjcf.mjcf.couplings import CoupledSlide
 from skel2mjcf.mjcf.kinematic_tree import FREE_JOINT_NAME, SKEL_TO_MUJOCO, hinge_scales
 from skel2mjcf.reference import pelvis_angles, pelvis_rotation
 from skel2mjcf.skeleton import DOF_NAMES, JOINT_DOFS, JOINT_NAMES, NUM_DOFS
+from skel2mjcf.validation import finite_batch
 
 _PELVIS_DOFS = JOINT_DOFS[0]
 #: Largest |b̂_i·b̂_j - δ_ij| of the pelvis axes for which the inverse mapping is defined.
@@ -36,21 +37,6 @@ _ORTHONORMAL_TOL = 1e-3
 # scipy quaternions are (x, y, z, w), MuJoCo's (w, x, y, z).
 _WXYZ = [3, 0, 1, 2]
 _XYZW = [1, 2, 3, 0]
-
-
-class MappingInputError(ValueError):
-    """Poses, translations or qpos of the wrong shape or with NaN/Inf."""
-
-
-def _batch(name: str, value: np.ndarray, width: int) -> np.ndarray:
-    array = np.asarray(value, dtype=np.float64)
-    if array.ndim == 1:
-        array = array[None]
-    if array.ndim != 2 or array.shape[1] != width:
-        raise MappingInputError(f"{name} must have shape (B, {width}), got {array.shape}")
-    if not np.all(np.isfinite(array)):
-        raise MappingInputError(f"{name} contains NaN or Inf")
-    return array
 
 
 @dataclass(frozen=True)
@@ -114,11 +100,9 @@ class PoseMapping:
 
         ``trans`` defaults to zeros; with a fixed root it is ignored (the pelvis is pinned).
         """
-        poses = _batch("poses", poses, NUM_DOFS)
+        poses = finite_batch("poses", poses, NUM_DOFS)
         batch = poses.shape[0]
-        trans = np.zeros((batch, 3)) if trans is None else _batch("trans", trans, 3)
-        if trans.shape[0] not in (1, batch):
-            raise MappingInputError(f"trans has {trans.shape[0]} rows but poses have {batch}")
+        trans = np.zeros((batch, 3)) if trans is None else finite_batch("trans", trans, 3, batch)
         qpos = np.zeros((batch, self.nq))
         hinges = np.flatnonzero(self.hinge_adr >= 0)
         qpos[:, self.hinge_adr[hinges]] = poses[:, hinges] * self.hinge_scale[hinges]
@@ -142,7 +126,7 @@ class PoseMapping:
         The coupled slides are not read (they follow from the angles). With a fixed root
         ``trans`` is :attr:`fixed_trans`.
         """
-        qpos = _batch("qpos", qpos, self.nq)
+        qpos = finite_batch("qpos", qpos, self.nq)
         batch = qpos.shape[0]
         poses = np.zeros((batch, NUM_DOFS))
         hinges = np.flatnonzero(self.hinge_adr >= 0)

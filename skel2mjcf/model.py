@@ -20,6 +20,7 @@ import numpy as np
 import scipy.sparse
 
 from skel2mjcf.skeleton import DOF_NAMES, JOINT_NAMES, NUM_BETAS, NUM_JOINTS, first_children
+from skel2mjcf.validation import InputError
 
 SUPPORTED_VERSION = "1.1.1"
 GENDERS = ("male", "female")
@@ -29,7 +30,7 @@ NUM_POSE_FEATURES = 207
 SYNTHETIC_SOURCE = "synthetic stand-in (skel2mjcf's own openly licensed body model, not SKEL)"
 
 
-class ModelFileError(ValueError):
+class ModelFileError(InputError):
     """A model file is missing, unreadable, of the wrong version or malformed."""
 
 

@@ -29,6 +29,7 @@ from skel2mjcf.skeleton import (
     NUM_JOINTS,
     SMPL_CORRESP,
 )
+from skel2mjcf.validation import finite_batch
 
 _EPS_ALIGN = 2.220446e-16
 _SPINE_SMALL_ANGLE = 1e-5
@@ -51,10 +52,6 @@ _THORAX_DEPTH = (3027, 3495, 3506)  # upper back, chest front, sternum
 _SCALE_VERTICES = np.array(
     sorted({v for *_, a, b in _VERTEX_SCALES for v in (a, b)} | set(_THORAX_DEPTH))
 )
-
-
-class PoseInputError(ValueError):
-    """Poses, shape parameters or translations of the wrong shape or with NaN/Inf."""
 
 
 def axis_angle_rotation(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
@@ -220,26 +217,6 @@ def scapula_offset(
     return ellipsoid(abduction, elevation) - ellipsoid(np.zeros(()), np.zeros(()))
 
 
-def _as_batch(name: str, value: np.ndarray | None, width: int, batch: int | None) -> np.ndarray:
-    """``value`` as a finite float64 (B, width) array; (width,) broadcasts to the batch."""
-    try:
-        array = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise PoseInputError(f"{name} must be numeric: {exc}") from exc
-    if array.ndim == 1:
-        array = array[None]
-    if array.ndim != 2 or array.shape[1] != width:
-        raise PoseInputError(
-            f"{name} must have shape (B, {width}) or ({width},), got {array.shape}"
-        )
-    if batch is not None and array.shape[0] not in (1, batch):
-        raise PoseInputError(f"{name} has {array.shape[0]} rows but poses have {batch}")
-    if not np.all(np.isfinite(array)):
-        rows = np.flatnonzero(~np.all(np.isfinite(array), axis=1))
-        raise PoseInputError(f"{name} contains NaN or Inf (rows {rows[:10].tolist()})")
-    return array
-
-
 #: (joint, bending DOF, extension DOF) of the three constant-curvature spine joints.
 SPINE_OFFSET_DOFS = ((11, 17, 18), (12, 20, 21), (13, 23, 24))
 #: (side, joint, abduction DOF, elevation DOF) of the two scapula joints.
@@ -367,7 +344,7 @@ class SkelReference:
 
     # ----------------------------------------------------------------------- shape only
     def _betas(self, betas: np.ndarray, batch: int | None = None) -> np.ndarray:
-        return _as_batch("betas", betas, NUM_BETAS, batch)
+        return finite_batch("betas", betas, NUM_BETAS, batch)
 
     def shaped_vertices(self, betas: np.ndarray) -> np.ndarray:
         """``v_shaped = T + shapedirs · β`` (B, 6890, 3)."""
@@ -524,12 +501,12 @@ class SkelReference:
         Any float dtype is accepted; everything is computed in float64. ``skin=False``
         skips the skin (joints only); ``skeleton_mesh=False`` skips the bone mesh.
         """
-        poses = _as_batch("poses", poses, NUM_DOFS, None)
+        poses = finite_batch("poses", poses, NUM_DOFS, None)
         batch = poses.shape[0]
         betas = self._betas(betas, batch)
         if len(betas) > 1 and np.all(betas == betas[0]):
             betas = betas[:1]  # one body shape: compute the shape-dependent part once
-        trans = np.zeros((1, 3)) if trans is None else _as_batch("trans", trans, 3, batch)
+        trans = np.zeros((1, 3)) if trans is None else finite_batch("trans", trans, 3, batch)
         state = self.shape_state(betas)
         rot = self.local_rotations(state, poses)
         glob = self.global_transforms(rot, self.local_translations(state, poses))

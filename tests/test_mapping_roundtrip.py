@@ -8,11 +8,12 @@ import pytest
 from built_models import built
 from scipy.spatial.transform import Rotation
 
-from skel2mjcf.mapping import MappingInputError, PoseMapping
+from skel2mjcf.mapping import PoseMapping
 from skel2mjcf.mjcf.kinematic_tree import SKEL_TO_MUJOCO, add_kinematic_tree
 from skel2mjcf.reference import axis_angle_rotation
 from skel2mjcf.report import random_poses
 from skel2mjcf.skeleton import DOF_JOINT, JOINT_NAMES, NUM_DOFS
+from skel2mjcf.validation import InputError
 
 
 @pytest.mark.parametrize("root", ["free", "fixed"])
@@ -72,13 +73,13 @@ def test_non_unit_axes_scale_the_hinge_angle() -> None:
 
 def test_input_errors() -> None:
     mapping = built("male", "zero").mapping
-    with pytest.raises(MappingInputError, match="poses"):
+    with pytest.raises(InputError, match="poses"):
         mapping.qpos_from_skel(np.zeros((2, 45)))
-    with pytest.raises(MappingInputError, match="NaN"):
+    with pytest.raises(InputError, match="NaN"):
         mapping.qpos_from_skel(np.full((1, 46), np.nan))
-    with pytest.raises(MappingInputError, match="rows"):
+    with pytest.raises(InputError, match="rows"):
         mapping.qpos_from_skel(np.zeros((2, 46)), np.zeros((3, 3)))
-    with pytest.raises(MappingInputError, match="qpos"):
+    with pytest.raises(InputError, match="qpos"):
         mapping.skel_from_qpos(np.zeros((1, mapping.nq + 1)))
 
 

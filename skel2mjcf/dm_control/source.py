@@ -29,13 +29,14 @@ from skel2mjcf.mjcf import BuiltModel, build
 from skel2mjcf.model import SkelModel
 from skel2mjcf.model_source import load_model
 from skel2mjcf.skeleton import JOINT_NAMES
+from skel2mjcf.validation import InputError
 
 SCENE_FILE = "scene.xml"
 #: Largest difference (m) between a folder's body offsets and those rebuilt from its β.
 _FOLDER_BODY_POS_TOL = 1e-6
 
 
-class ModelFolderError(ValueError):
+class ModelFolderError(InputError):
     """A model folder is missing a file or does not describe a walker-compatible body."""
 
 

@@ -33,6 +33,7 @@ from skel2mjcf.mjcf.skin import BODY_SKIN_NAME, add_lbs_skin
 from skel2mjcf.model import SkelModel
 from skel2mjcf.reference import SkelReference
 from skel2mjcf.skeleton import DOF_NAMES, DOF_RANGES, NUM_BETAS
+from skel2mjcf.validation import finite_array
 
 if TYPE_CHECKING:
     from skel2mjcf.report import MatchReport
@@ -195,18 +196,6 @@ def _set_inertias(tree: KinematicTree, inertias: list[SegmentInertia], joints: n
         body.inertia = [OFFSET_BODY_INERTIA] * 3
 
 
-def _check_betas(betas: np.ndarray) -> np.ndarray:
-    try:
-        array = np.asarray(betas, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"betas must be numeric: {exc}") from exc
-    if array.shape != (NUM_BETAS,):
-        raise ValueError(f"betas must have shape ({NUM_BETAS},), got {array.shape}")
-    if not np.all(np.isfinite(array)):
-        raise ValueError("betas contains NaN or Inf")
-    return array
-
-
 def stand_poses() -> np.ndarray:
     """A SKEL pose (46,) inside every joint range: the rest pose clipped to the ranges."""
     return np.clip(np.zeros(len(DOF_NAMES)), DOF_RANGES[:, 0], DOF_RANGES[:, 1])
@@ -226,7 +215,7 @@ def build(betas: np.ndarray, model: SkelModel, **options: object) -> BuiltModel:
         opts = BuildOptions(**options)  # type: ignore[arg-type]
     except TypeError as exc:
         raise TypeError(f"build(): {exc}") from exc
-    betas = _check_betas(betas)
+    betas = finite_array("betas", betas, (NUM_BETAS,))
     ref = SkelReference(model)
     joints = ref.rest_joints(betas)[0]
     dof_axes = ref.dof_axes(betas)[0]

@@ -18,9 +18,10 @@ import numpy as np
 
 from skel2mjcf.model import GENDERS
 from skel2mjcf.skeleton import NUM_BETAS, NUM_DOFS
+from skel2mjcf.validation import InputError, finite_array
 
 
-class MotionFileError(ValueError):
+class MotionFileError(InputError):
     """A motion file is missing, unreadable or malformed; the message names the file."""
 
     def __init__(self, path: str | os.PathLike, problem: str) -> None:
@@ -29,19 +30,9 @@ class MotionFileError(ValueError):
         super().__init__(f"{self.path}: {problem}")
 
 
-def _frozen(name: str, value: np.ndarray, shape: tuple[int | None, ...]) -> np.ndarray:
-    """A read-only float64 copy of ``value``, checked against ``shape`` (None: any size)."""
-    array = np.array(value, dtype=np.float64, copy=True)
-    if array.ndim != len(shape) or any(
-        s is not None and s != n for s, n in zip(shape, array.shape, strict=False)
-    ):
-        want = "(" + ", ".join("N" if s is None else str(s) for s in shape) + ")"
-        raise ValueError(f"{name} must have shape {want}, got {array.shape}")
-    bad = ~np.isfinite(array)
-    if bad.any():
-        frame = np.argwhere(bad)[0]
-        where = f"frame {frame[0]}" if array.ndim > 1 else f"entry {frame[0]}"
-        raise ValueError(f"{name} has a non-finite value (NaN or inf) at {where}")
+def _frozen(name: str, value: np.ndarray, shape: tuple[int | str, ...]) -> np.ndarray:
+    """A read-only float64 copy of ``value``, checked against ``shape`` ("N": any size)."""
+    array = finite_array(name, value, shape, index="frame")
     array.setflags(write=False)
     return array
 
@@ -63,7 +54,7 @@ class MotionClip:
     source: str = ""
 
     def __post_init__(self) -> None:
-        poses = _frozen("poses", self.poses, (None, NUM_DOFS))
+        poses = _frozen("poses", self.poses, ("N", NUM_DOFS))
         n = poses.shape[0]
         if n == 0:
             raise ValueError("a motion clip needs at least one frame")

@@ -23,13 +23,14 @@ from pathlib import Path
 
 import numpy as np
 
-from skel2mjcf.betas_io import BetasError, load_betas
+from skel2mjcf.betas_io import load_betas
 from skel2mjcf.bundled import demo_walk_path
 from skel2mjcf.cli_args import add_model_dir_argument
 from skel2mjcf.model import GENDERS, ModelFileError
 from skel2mjcf.model_source import load_model
 from skel2mjcf.motion import MotionFileError, read_motion
 from skel2mjcf.tracking.controller import Gains
+from skel2mjcf.validation import InputError
 
 DEMO_CLIP = demo_walk_path()
 MODES = {True: "residual", False: "no_residual"}
@@ -93,10 +94,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--root-smoothing", type=float, default=0.0, metavar="S",
         help="low-pass the followed root translation over S seconds (0: off)",
     )  # fmt: skip
-
-
-class InputError(ValueError):
-    """A command-line input that cannot be used (exit status 2)."""
 
 
 def _betas(path: str | None, n_clips: int) -> list[tuple[float, ...] | None]:
@@ -206,7 +203,7 @@ def run(args: argparse.Namespace) -> int:
     """Run the ``track`` command; returns the exit status."""
     try:
         jobs = make_jobs(args)
-    except (InputError, BetasError) as exc:
+    except InputError as exc:
         print(f"skel2mjcf track: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     reports: dict[str, dict] = {}
