@@ -11,6 +11,7 @@ from skel2mjcf.mjcf.collision import (
     FLOOR_ONLY,
     FOOT_BOX_JOINTS,
     SELF_COLLIDING,
+    CollisionFitWarning,
     fit_capsule,
     fit_collision_geoms,
     fit_foot_box,
@@ -89,6 +90,17 @@ def test_kinds():
     assert few == []
     with pytest.raises(ValueError, match="unknown collision kind"):
         fit_collision_geoms(points, owner, "spheres")
+
+
+@pytest.mark.parametrize("spread", [0.0, 1e-9])  # exactly or nearly flat
+def test_flat_body_gets_no_hull_and_a_warning_naming_it(spread):
+    points, owner = _blob_points()
+    knee = owner == 2
+    points = points.copy()
+    points[knee, 2] = spread * points[knee, 2]  # the tibia's points in one (near) plane
+    with pytest.warns(CollisionFitWarning, match="^tibia_r: no collision hull"):
+        hulls = fit_collision_geoms(points, owner, "hulls")
+    assert sorted(g.joint for g in hulls) == [j for j in range(NUM_JOINTS) if j != 2]
 
 
 @pytest.fixture(scope="module")

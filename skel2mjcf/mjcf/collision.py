@@ -23,11 +23,13 @@ SKEL parent-child pair and every pair already touching at the rest pose.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import mujoco
 import numpy as np
 import trimesh
+from scipy.spatial import QhullError
 
 from skel2mjcf.skeleton import JOINT_NAMES, NUM_JOINTS, PARENTS
 
@@ -143,13 +145,25 @@ def fit_foot_box(points: np.ndarray, joint: int, sole: float | None = None) -> C
     )
 
 
+class CollisionFitWarning(UserWarning):
+    """A body got no collision geom: its points span no volume."""
+
+
 def hull_geom(points: np.ndarray, joint: int) -> CollisionGeom | None:
-    """Convex hull of ``points`` as a mesh geom (None when the points span no volume)."""
+    """Convex hull of ``points`` as a mesh geom; None, with a :class:`CollisionFitWarning`
+    naming the body, when the points span no volume (qhull refuses them or the hull is flat).
+    """
+    body = JOINT_NAMES[joint]
     try:
         hull = trimesh.convex.convex_hull(points)
-    except Exception:  # qhull refuses flat or degenerate point sets
+    except QhullError as exc:
+        warnings.warn(f"{body}: no collision hull, {exc}", CollisionFitWarning, stacklevel=2)
         return None
     if hull.volume <= 1e-9:
+        warnings.warn(
+            f"{body}: no collision hull, its points span no volume", CollisionFitWarning,
+            stacklevel=2,
+        )  # fmt: skip
         return None
     return CollisionGeom(
         joint=joint,
