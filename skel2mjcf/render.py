@@ -65,18 +65,30 @@ def _frame_camera(
     return camera
 
 
+def check_gl_backend() -> None:
+    """Create and free a 1×1 OpenGL context; raises :class:`RenderUnavailable` when none can
+    be created (backend library missing or unloadable, no display device, bad MUJOCO_GL).
+    Any other error is not a missing backend and propagates."""
+    context_type = getattr(mujoco, "GLContext", None)
+    try:
+        if context_type is None:
+            raise ImportError("this mujoco build has no GLContext")
+        context = context_type(1, 1)
+    except (ImportError, OSError, RuntimeError) as exc:
+        raise RenderUnavailable(
+            f"no OpenGL backend for offscreen rendering ({exc}); set MUJOCO_GL=egl "
+            "(Debian: libegl1 libgl1-mesa-dri) or MUJOCO_GL=osmesa (libosmesa6)"
+        ) from exc
+    context.free()
+
+
 def offscreen_renderer(model: mujoco.MjModel, width: int, height: int) -> mujoco.Renderer:
     """A ``mujoco.Renderer`` of ``width`` × ``height`` pixels (the model's offscreen buffer
     is enlarged to fit); raises :class:`RenderUnavailable` when no GL backend loads."""
     model.vis.global_.offwidth = max(model.vis.global_.offwidth, width)
     model.vis.global_.offheight = max(model.vis.global_.offheight, height)
-    try:
-        return mujoco.Renderer(model, height=height, width=width)
-    except Exception as exc:  # the GL backends raise assorted error types
-        raise RenderUnavailable(
-            f"no OpenGL backend for offscreen rendering ({exc}); set MUJOCO_GL=egl "
-            "(Debian: libegl1 libgl1-mesa-dri) or MUJOCO_GL=osmesa (libosmesa6)"
-        ) from exc
+    check_gl_backend()
+    return mujoco.Renderer(model, height=height, width=width)
 
 
 def render_qpos(

@@ -1,9 +1,17 @@
-"""Shared fixtures: models are built once per test session."""
+"""Shared fixtures (models are built once per test session) and the skip policy.
+
+A test may skip only for a reason on :data:`ALLOWED_SKIPS`: the licensed SKEL files are
+absent, an optional extra is not installed, or (only where the machine has no library for
+the chosen ``MUJOCO_GL`` backend) there is no OpenGL. Any other skip fails the run, so a
+broken import or a real rendering error cannot pass as "skipped".
+"""
 
 from __future__ import annotations
 
+import ctypes.util
 import functools
 import os
+import re
 import sys
 from pathlib import Path
 
@@ -19,6 +27,59 @@ from random_model import random_model_dict
 from skel2mjcf.model import SkelModel, model_from_dict
 from skel2mjcf.model_source import load_model
 from skel2mjcf.reference import SkelReference
+
+#: Backend named by MUJOCO_GL -> the system library it loads.
+_GL_LIBRARIES = {"egl": "EGL", "osmesa": "OSMesa", "glfw": "glfw"}
+
+
+def _no_gl_library() -> bool:
+    backend = os.environ.get("MUJOCO_GL", "egl").lower()
+    return ctypes.util.find_library(_GL_LIBRARIES.get(backend, backend)) is None
+
+
+#: Skip reasons a run may contain (regular expressions, searched in the reason) and whether
+#: each is allowed on this machine.
+ALLOWED_SKIPS: dict[str, bool] = {
+    r"^licensed SKEL files not available": True,
+    r"is not installed \(pip install skel2mjcf\[[a-z-]+\]\)$": True,
+    r"^no OpenGL backend": _no_gl_library(),
+}
+_unexpected_skips: list[str] = []
+
+
+def skip_is_allowed(reason: str) -> bool:
+    """True when ``reason`` matches an allowed entry of :data:`ALLOWED_SKIPS`."""
+    return any(ok and re.search(pattern, reason) for pattern, ok in ALLOWED_SKIPS.items())
+
+
+def _note_skip(report: pytest.CollectReport | pytest.TestReport) -> None:
+    if not report.skipped or hasattr(report, "wasxfail"):
+        return
+    longrepr = report.longrepr
+    reason = longrepr[2] if isinstance(longrepr, tuple) else str(longrepr)
+    reason = reason.removeprefix("Skipped: ")
+    if not skip_is_allowed(reason):
+        _unexpected_skips.append(f"{report.nodeid}: {reason}")
+
+
+def pytest_runtest_logreport(report: pytest.TestReport) -> None:
+    _note_skip(report)
+
+
+def pytest_collectreport(report: pytest.CollectReport) -> None:
+    _note_skip(report)
+
+
+def pytest_terminal_summary(terminalreporter) -> None:  # type: ignore[no-untyped-def]
+    if _unexpected_skips:
+        terminalreporter.section("skips outside the allow-list (tests/conftest.py)", red=True)
+        for line in _unexpected_skips:
+            terminalreporter.line(line)
+
+
+def pytest_sessionfinish(session: pytest.Session, exitstatus: int) -> None:
+    if _unexpected_skips and exitstatus == pytest.ExitCode.OK:
+        session.exitstatus = pytest.ExitCode.TESTS_FAILED
 
 
 @functools.cache

@@ -160,7 +160,6 @@ def test_track_reward_drops_with_zero_torque(model) -> None:
     assert rewards[0] > 0.5 > rewards[-1]
 
 
-@pytest.mark.skipif(not BUNDLED_WALK.exists(), reason="bundled walking clip not present")
 def test_track_the_bundled_walk(model) -> None:
     clip = read_motion(BUNDLED_WALK)
     env = make_environment("track", SkelWalker(built=model), clip, random_state=0)

@@ -12,6 +12,7 @@ from dm_control.locomotion.arenas import floors
 from skel2mjcf.dm_control import SkelWalker, make_environment
 from skel2mjcf.dm_control.walker import TOUCH_BODIES
 from skel2mjcf.mjcf.scene import lowest_collision_z
+from skel2mjcf.render import RenderUnavailable, check_gl_backend
 from skel2mjcf.skeleton import DOF_NAMES, DOF_RANGES, JOINT_NAMES
 
 
@@ -149,9 +150,9 @@ def test_hinge_dynamics_option(model) -> None:
 
 def test_egocentric_camera_looks_ahead(model) -> None:
     try:
-        mujoco.GLContext(8, 8).make_current()
-    except Exception as exc:  # any failure means no usable OpenGL backend
-        pytest.skip(f"no OpenGL backend (MUJOCO_GL=egl or osmesa needed): {exc}")
+        check_gl_backend()
+    except RenderUnavailable as exc:
+        pytest.skip(str(exc))
     env = make_environment("corridor", SkelWalker(built=model), random_state=0,
                            egocentric_camera=True)  # fmt: skip
     pixels = env.reset().observation["walker/egocentric_camera"].astype(float)

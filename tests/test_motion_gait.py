@@ -20,13 +20,6 @@ BUNDLED = demo_walk_path()
 DOF = {name: k for k, name in enumerate(DOF_NAMES)}
 JOINT = {name: j for j, name in enumerate(JOINT_NAMES)}
 
-try:
-    load_model(None, "male")
-    STAND_IN = None
-except (ImportError, OSError, ValueError) as exc:  # the stand-in's recipe is not importable
-    STAND_IN = f"synthetic stand-in not available: {exc}"
-needs_stand_in = pytest.mark.skipif(STAND_IN is not None, reason=STAND_IN or "")
-
 
 @functools.cache
 def _male():
@@ -68,12 +61,10 @@ def test_bundled_clip_file() -> None:
     assert not outside, f"DOFs leave their ranges: {outside}"
 
 
-@needs_stand_in
 def test_bundled_clip_regenerates() -> None:
     assert generate_walk(WalkSettings(), _male()).allclose(_bundled(), atol=1e-7)
 
 
-@needs_stand_in
 def test_walk_feet_do_not_slide_or_sink() -> None:
     clip, model = _bundled(), _male()
     report = contact_report(clip, model)
@@ -93,7 +84,6 @@ def test_walk_feet_do_not_slide_or_sink() -> None:
     assert 1.0 < speed < 1.8, speed  # walks forward (+Z) at a walking speed, m/s
 
 
-@needs_stand_in
 def test_walk_sways_over_the_stance_foot_and_rolls_over_the_toes() -> None:
     """In single support the pelvis is shifted toward the supporting foot (left is +X), and
     the toes extend at push-off while the heel is up (the toe boxes stay on the floor)."""
@@ -119,7 +109,6 @@ def test_walk_sways_over_the_stance_foot_and_rolls_over_the_toes() -> None:
         assert np.rad2deg(mtp.min()) > -1e-6  # only ever extended
 
 
-@needs_stand_in
 def test_dof_signs_are_anatomical() -> None:
     """Each DOF the walk uses moves the stand-in the anatomical way (SKEL's convention)."""
     reference = SkelReference(_male())
@@ -148,7 +137,6 @@ def test_dof_signs_are_anatomical() -> None:
     assert tilted[JOINT["lumbar_body"], 2] < rest[JOINT["lumbar_body"], 2]  # + tilts back
 
 
-@needs_stand_in
 def test_walk_posture() -> None:
     """Arms hang and swing against the legs; the swing foot clears the stance foot."""
     clip, reference = _bundled(), SkelReference(_male())

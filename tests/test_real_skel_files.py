@@ -26,7 +26,7 @@ def _real_file(gender: str) -> Path:
         pytest.skip(f"licensed SKEL files not available: set {MODEL_DIR_ENV} to run this")
     path = Path(MODEL_DIR) / f"skel_{gender}.pkl"
     if not path.is_file():
-        pytest.skip(f"{path} does not exist")
+        pytest.skip(f"licensed SKEL files not available: {path} does not exist")
     return path
 
 
@@ -45,7 +45,10 @@ def test_real_file_loads_and_poses(gender: str) -> None:
 @pytest.mark.parametrize("gender", ["male", "female"])
 def test_real_file_matches_body_models(gender: str) -> None:
     path = _real_file(gender)
-    skel = pytest.importorskip("body_models.skel.numpy", reason="body-models is not installed")
+    skel = pytest.importorskip(
+        "body_models.skel.numpy",
+        reason="body-models is not installed (pip install skel2mjcf[compare])",
+    )
     theirs = skel.SKEL(model_path=path, gender=gender)
     ours = SkelReference(load_model(path, gender))
     rng = np.random.default_rng(1)

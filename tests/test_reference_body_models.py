@@ -19,7 +19,7 @@ from skel2mjcf.reference import SkelReference
 from skel2mjcf.skeleton import DOF_RANGES
 
 body_models_skel = pytest.importorskip(
-    "body_models.skel.numpy", reason="body-models is not installed (pip install body-models)"
+    "body_models.skel.numpy", reason="body-models is not installed (pip install skel2mjcf[compare])"
 )
 
 

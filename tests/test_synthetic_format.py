@@ -84,7 +84,10 @@ def test_written_files_load_back(written):
 @pytest.mark.parametrize("gender", ["male", "female"])
 def test_body_models_reads_the_written_file_and_agrees(written, gender):
     """An independent SKEL implementation reading the file poses it like the reference."""
-    skel_numpy = pytest.importorskip("body_models.skel.numpy")
+    skel_numpy = pytest.importorskip(
+        "body_models.skel.numpy",
+        reason="body-models is not installed (pip install skel2mjcf[compare])",
+    )
     out, _ = written
     other = skel_numpy.SKEL(model_path=out / f"skel_{gender}.pkl", gender=gender)
     reference = SkelReference(load_model(out / f"skel_{gender}.pkl", gender))

@@ -6,7 +6,9 @@ import pytest
 
 
 def test_render_preview_writes_a_png(tmp_path):
-    pytest.importorskip("matplotlib", reason="the preview needs matplotlib (plot extra)")
+    pytest.importorskip(
+        "matplotlib", reason="matplotlib is not installed (pip install skel2mjcf[plot])"
+    )
     from skel2mjcf.synthetic.preview import render_preview
 
     path = render_preview(tmp_path / "standin.png", dpi=30, genders=("female",))

@@ -9,8 +9,13 @@ from skel2mjcf.synthetic.model_dict import load_skin_mesh
 
 
 def test_rebuild_matches_committed_mesh():
-    pytest.importorskip("skimage", reason="rebuilding needs scikit-image (build-synthetic)")
-    pytest.importorskip("fast_simplification", reason="rebuilding needs fast-simplification")
+    pytest.importorskip(
+        "skimage", reason="scikit-image is not installed (pip install skel2mjcf[build-synthetic])"
+    )
+    pytest.importorskip(
+        "fast_simplification",
+        reason="fast-simplification is not installed (pip install skel2mjcf[build-synthetic])",
+    )
     from skel2mjcf.synthetic.rebuild import rebuild_skin_mesh
 
     verts, faces = rebuild_skin_mesh("female")

@@ -84,7 +84,9 @@ def test_command_line_rejects_bad_input(argv, message, tmp_path, capsys) -> None
 
 
 def test_plot_of_reports(tmp_path) -> None:
-    pytest.importorskip("matplotlib")
+    pytest.importorskip(
+        "matplotlib", reason="matplotlib is not installed (pip install skel2mjcf[plot])"
+    )
     from skel2mjcf.tracking.plot import plot_reports
 
     path = plot_reports({"residual": _walk_report(True), "no residual": _walk_report(False)},
