@@ -106,14 +106,30 @@ def test_mass_fraction_table_averages_sides():
     assert rows["thigh"]["de_leva_male"] == 14.16 and rows["thigh"]["de_leva_female"] == 14.78
 
 
-def test_synthetic_body_is_close_to_de_leva(synthetic_model):
-    """The default split keeps every segment near de Leva (1996) on the synthetic stand-in."""
+#: The README's segment-mass table (% of body mass, β = 0): stand-in male, female.
+README_MASS_PERCENT = {
+    "head+neck": (7.03, 6.46), "trunk": (40.48, 38.67), "upper arm": (2.98, 3.08),
+    "forearm": (1.52, 1.51), "hand": (0.67, 0.62), "thigh": (15.22, 16.39),
+    "shank": (4.78, 4.86), "foot": (1.07, 0.98),
+}  # fmt: skip
+
+
+def test_synthetic_body_mass_split_is_the_readme_table(synthetic_model):
+    """The stand-in's segment masses are the README's table (to its rounding), and the
+    differences to de Leva (1996) the README states hold: trunk 3.0-3.9 points lighter,
+    thighs 1.1-1.6 points heavier, every other segment within 0.6 points."""
     segs = segment_inertias(synthetic_model, np.zeros(10))
-    total = sum(s.mass for s in segs)
-    assert 40.0 < total < 110.0
-    column = "de_leva_male" if synthetic_model.gender == "male" else "de_leva_female"
+    male = synthetic_model.gender == "male"
+    column = "de_leva_male" if male else "de_leva_female"
     for row in mass_fraction_table(segs):
-        published = row[column]
-        assert abs(row["model_percent"] - published) <= max(0.25 * published, 1.0), row
+        claimed = README_MASS_PERCENT[row["segment"]][0 if male else 1]
+        assert row["model_percent"] == pytest.approx(claimed, abs=0.006), row
+        difference = row["model_percent"] - row[column]
+        if row["segment"] == "trunk":
+            assert -3.95 <= difference <= -2.95, row
+        elif row["segment"] == "thigh":
+            assert 1.05 <= difference <= 1.65, row
+        else:
+            assert abs(difference) <= 0.6, row
     for s in segs:
         assert s.mass > 0 and np.all(np.linalg.eigvalsh(s.inertia) > 0)

@@ -69,7 +69,7 @@ def test_walk_feet_do_not_slide_or_sink() -> None:
     clip, model = _bundled(), _male()
     report = contact_report(clip, model)
     assert len(report.steps) >= 8
-    assert report.max_skating < 0.02, report.summary()
+    assert report.max_skating < 0.0075, report.summary()  # README: 0.73 cm
     assert report.penetration < 1e-9
     verts = skin_positions(SkelReference(model), clip)
     feet = np.concatenate(list(foot_vertices(model).values()))

@@ -46,7 +46,7 @@ def _replay_error(model, clip: MotionClip) -> float:
 
 
 def test_replay_matches_reference_joints(synthetic_male) -> None:
-    assert _replay_error(synthetic_male, _random_clip()) < 1e-6
+    assert _replay_error(synthetic_male, _random_clip()) < 5e-15  # README: 2.4e-15 m
 
 
 def test_replay_velocities(synthetic_male) -> None:
@@ -102,6 +102,6 @@ def test_qvel_integrates_back(synthetic_male) -> None:
 
 
 def test_replay_of_bundled_walk(synthetic_male) -> None:
-    """The bundled walk replayed on the built stand-in follows the reference to 1e-6 m."""
+    """The bundled walk replayed on the built stand-in follows the reference to round-off."""
     clip = read_motion(demo_walk_path())
-    assert _replay_error(synthetic_male, clip.slice(0, 140)) < 1e-6
+    assert _replay_error(synthetic_male, clip.slice(0, 140)) < 5e-15

@@ -198,3 +198,31 @@ def test_pelvis_rotation_matches_forward_and_inverts(random_model: SkelModel) ->
     out = ref.forward(poses, betas, skin=False, skeleton_mesh=False)
     np.testing.assert_allclose(rotation, out.local_rotations[:, 0], atol=1e-13)
     np.testing.assert_allclose(pelvis_angles(axes, rotation), poses[:, :3], atol=1e-12)
+
+
+def test_pelvis_angles_invert_nearly_orthogonal_axes() -> None:
+    """Axes orthogonal and unit only to ~1e-3 (float32 model files give ~1e-7) still invert
+    to round-off: the Newton steps after the orthonormal first guess do that."""
+    rng = np.random.default_rng(10)
+    axes = Rotation.random(5, random_state=3).as_matrix() + rng.normal(scale=1e-3, size=(5, 3, 3))
+    axes *= rng.uniform(0.9, 1.1, size=(5, 3, 1))
+    angles = rng.uniform(-1.2, 1.2, size=(5, 3))
+    rotation = pelvis_rotation(axes, angles)
+    np.testing.assert_allclose(pelvis_angles(axes, rotation), angles, atol=1e-10, rtol=0)
+
+
+def test_rotation_helpers_compute_in_float64() -> None:
+    rng = np.random.default_rng(11)
+    axes = rng.normal(size=(4, 3, 3)).astype(np.float32)
+    angles = rng.uniform(-1, 1, size=(4, 3)).astype(np.float32)
+    wide_axes, wide_angles = axes.astype(np.float64), angles.astype(np.float64)
+    np.testing.assert_array_equal(
+        axis_angle_rotation(axes[:, 0], angles[:, 0]),
+        axis_angle_rotation(wide_axes[:, 0], wide_angles[:, 0]),
+    )
+    rotation = pelvis_rotation(axes, angles)
+    np.testing.assert_array_equal(rotation, pelvis_rotation(wide_axes, wide_angles))
+    np.testing.assert_array_equal(
+        pelvis_angles(axes, rotation.astype(np.float32)),
+        pelvis_angles(wide_axes, rotation.astype(np.float32).astype(np.float64)),
+    )

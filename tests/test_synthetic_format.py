@@ -99,4 +99,4 @@ def test_body_models_reads_the_written_file_and_agrees(written, gender):
     body = np.concatenate([poses[:, :23], poses[:, 26:]], axis=1).astype(np.float32)
     head = poses[:, 23:26].astype(np.float32)
     skin = np.asarray(other.forward_vertices(body, head, shape=betas.astype(np.float32)))
-    assert np.abs(skin - expected.skin_verts).max() < 1e-5
+    assert np.abs(skin - expected.skin_verts).max() < 6e-7  # README: 3.2e-7 m (float32)

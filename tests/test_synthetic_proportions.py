@@ -26,7 +26,7 @@ def test_segment_lengths_match_the_table(synthetic_model, segment, a, b):
     height = _stature(synthetic_model)
     for pair in ((a, b), (a + 5, b + 5)):  # right side, then left side
         length = np.linalg.norm(joints[pair[0]] - joints[pair[1]])
-        assert length / height == pytest.approx(SEGMENT_FRACTIONS[segment], rel=0.10)
+        assert length / height == pytest.approx(SEGMENT_FRACTIONS[segment], rel=0.01)
 
 
 def test_hand_and_foot_lengths(synthetic_model):
@@ -34,8 +34,8 @@ def test_hand_and_foot_lengths(synthetic_model):
     height = _stature(synthetic_model)
     hand = v[5670, 0] - v[5906, 0]
     foot = np.ptp(v[(v[:, 0] < -0.05) & (v[:, 1] < v[:, 1].min() + 0.06), 2])
-    assert hand / height == pytest.approx(SEGMENT_FRACTIONS["hand"], rel=0.10)
-    assert foot / height == pytest.approx(SEGMENT_FRACTIONS["foot"], rel=0.10)
+    assert hand / height == pytest.approx(SEGMENT_FRACTIONS["hand"], rel=0.011)
+    assert foot / height == pytest.approx(SEGMENT_FRACTIONS["foot"], rel=0.011)
 
 
 def test_mass_at_water_density(synthetic_model):

@@ -1,0 +1,160 @@
+"""Mutation testing of the core math modules with mutmut: how many small code changes the
+tests notice.
+
+For each module, a copy of the checkout is made under ``--workdir`` and mutmut mutates only
+that module, running only the fast tests that exercise it (mutmut further narrows them to
+the tests that reach the mutated function). Prints one table row per module: mutants,
+killed (a test failed or timed out), survived, and the kill rate; ``--survivors`` also
+lists the surviving mutants (``mutmut show NAME`` in the module's folder shows the diff).
+
+    nice -n 10 python benchmarks/mutation.py                 # every module
+    nice -n 10 python benchmarks/mutation.py --only mapping  # one module
+    python benchmarks/mutation.py --report                   # table of the last runs
+
+Needs the ``dev`` extra (``pip install -e ".[dev]"``). Slow: minutes per module.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+#: module -> the fast tests that check it (each kills mutants of that module only).
+MODULES: dict[str, tuple[str, ...]] = {
+    "skel2mjcf/reference.py": (
+        "tests/test_reference.py",
+        "tests/test_reference_by_hand.py",
+        "tests/test_reference_body_models.py",
+    ),
+    "skel2mjcf/mapping.py": ("tests/test_mapping_roundtrip.py",),
+    "skel2mjcf/mjcf/couplings.py": ("tests/test_build_couplings.py",),
+    "skel2mjcf/mjcf/skin.py": ("tests/test_report_match.py",),
+}
+
+#: Modules whose tests cache nothing computed by the module. Mutants are forked from the
+#: process that ran the clean test run, so a cached model built by the unmutated code would
+#: hide a mutant; the others fork from a process that has only collected the tests (slower:
+#: each mutant rebuilds its models).
+FORK_SAFE = ("skel2mjcf/reference.py",)
+
+
+def _copy_checkout(target: Path) -> None:
+    """Tracked and untracked-but-not-ignored files of the checkout, copied to ``target``."""
+    listed = subprocess.run(
+        ["git", "ls-files", "--cached", "--others", "--exclude-standard"],
+        cwd=ROOT, check=True, capture_output=True, text=True,
+    ).stdout.split()  # fmt: skip
+    if target.exists():
+        shutil.rmtree(target)
+    for name in listed:
+        source = ROOT / name
+        if source.is_file():
+            (target / name).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(source, target / name)
+
+
+def _configure(target: Path, module: str, tests: tuple[str, ...]) -> None:
+    config = "\n".join(
+        [
+            "",
+            "[tool.mutmut]",
+            'source_paths = ["skel2mjcf/"]',
+            f"only_mutate = [{json.dumps(module)}]",
+            f"pytest_add_cli_args_test_selection = {json.dumps(list(tests))}",
+            'pytest_add_cli_args = ["-p", "no:cacheprovider"]',
+            f'process_isolation = "{"fork" if module in FORK_SAFE else "forkserver"}"',
+            "",
+        ]
+    )
+    with open(target / "pyproject.toml", "a", encoding="utf-8") as handle:
+        handle.write(config)
+
+
+def _folder(workdir: Path, module: str) -> Path:
+    return workdir / Path(module).with_suffix("").as_posix().replace("/", "__")
+
+
+def run_module(workdir: Path, module: str, max_children: int) -> float:
+    """Mutate ``module`` in a fresh copy; returns the wall time in seconds."""
+    target = _folder(workdir, module)
+    _copy_checkout(target)
+    _configure(target, module, MODULES[module])
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", PYTHONPATH="")
+    start = time.perf_counter()
+    with open(target / "mutmut.log", "w", encoding="utf-8") as log:
+        subprocess.run(
+            ["mutmut", "run", "--max-children", str(max_children)],
+            cwd=target, env=env, stdout=log, stderr=subprocess.STDOUT, check=False,
+        )  # fmt: skip
+    return time.perf_counter() - start
+
+
+def statuses(workdir: Path, module: str) -> dict[str, str]:
+    """Mutant name -> mutmut status of the last run on ``module`` (empty if none ran)."""
+    target = _folder(workdir, module)
+    if not (target / "mutants").is_dir():
+        return {}
+    out = subprocess.run(
+        ["mutmut", "results", "--all", "true"],
+        cwd=target, check=True, capture_output=True, text=True,
+        env=dict(os.environ, PYTHONPATH=""),
+    ).stdout  # fmt: skip
+    found = {}
+    for line in out.splitlines():
+        name, _, status = line.strip().rpartition(": ")
+        if name:
+            found[name] = status
+    return found
+
+
+def report(workdir: Path, modules: list[str], survivors: bool) -> int:
+    """Print the kill-rate table; returns the number of modules without results."""
+    print(f"| module | mutants | killed | survived | other | kill rate |\n|{'---|' * 6}")
+    missing = 0
+    for module in modules:
+        found = statuses(workdir, module)
+        if not found:
+            print(f"| {module} | not run | | | | |")
+            missing += 1
+            continue
+        killed = sum(s in ("killed", "timeout") for s in found.values())
+        survived = sum(s == "survived" for s in found.values())
+        other = len(found) - killed - survived
+        rate = 100.0 * killed / max(1, killed + survived)
+        print(f"| {module} | {len(found)} | {killed} | {survived} | {other} | {rate:.1f} % |")
+    if survivors:
+        for module in modules:
+            for name, status in statuses(workdir, module).items():
+                if status not in ("killed", "timeout"):
+                    print(f"{status}: {name}")
+    return missing
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--only", action="append", default=[], metavar="NAME",
+                        help="mutate only the modules whose path contains NAME")  # fmt: skip
+    parser.add_argument("--workdir", type=Path, default=Path("/tmp/skel2mjcf-mutation"),
+                        help="where the copies and mutmut's results go")  # fmt: skip
+    parser.add_argument("--max-children", type=int, default=1, help="parallel mutmut workers")
+    parser.add_argument("--report", action="store_true", help="only print the last results")
+    parser.add_argument("--survivors", action="store_true", help="list surviving mutants")
+    args = parser.parse_args(argv)
+    modules = [m for m in MODULES if not args.only or any(n in m for n in args.only)]
+    if not args.report:
+        for module in modules:
+            seconds = run_module(args.workdir, module, args.max_children)
+            print(f"{module}: mutmut ran {seconds:.0f} s", file=sys.stderr)
+    return 1 if report(args.workdir, modules, args.survivors) else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
