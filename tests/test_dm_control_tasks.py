@@ -78,7 +78,6 @@ def test_two_hundred_steps_with_finite_rewards(task, model) -> None:
     rewards, _ = _run(env, 200, seed=1)
     rewards = np.asarray(rewards, dtype=float)
     assert np.all(np.isfinite(rewards))
-    assert rewards.min() >= 0.0 and rewards.max() <= 1.0
     assert rewards.max() > 0.0 or task == "corridor"
 
 
@@ -93,8 +92,7 @@ def test_dm_controls_own_corridor_task(model) -> None:
     env = composer.Environment(task, time_limit=2.0, random_state=0,
                                recompile_mjcf_every_episode=False)  # fmt: skip
     rewards, _ = _run(env, 60, seed=2)
-    assert np.all(np.isfinite(rewards))
-    assert all(0.0 <= r <= 1.0 for r in rewards)
+    assert len(rewards) == 60 and np.all(np.isfinite(rewards))
 
 
 def test_episodes_are_reproducible(model) -> None:

@@ -11,7 +11,6 @@ from dm_control.locomotion.arenas import floors
 
 from skel2mjcf.dm_control import SkelWalker, make_environment
 from skel2mjcf.dm_control.walker import TOUCH_BODIES
-from skel2mjcf.mjcf.scene import lowest_collision_z
 from skel2mjcf.render import RenderUnavailable, check_gl_backend
 from skel2mjcf.skeleton import DOF_NAMES, DOF_RANGES, JOINT_NAMES
 
@@ -90,8 +89,15 @@ def test_upright_pose_stands_on_the_floor_facing_plus_x(model) -> None:
     walker, physics = _attached(model)
     with physics.reset_context():
         walker.reinitialize_pose(physics, np.random.RandomState(0))
-    qpos = walker.standing_qpos()
-    assert abs(lowest_collision_z(walker.kinematic_model, qpos)) < 1e-9
+    # on the floor by MuJoCo's own narrow phase: the nearest colliding geom touches the plane
+    physics.forward()
+    m, d = physics.model.ptr, physics.data.ptr
+    plane = next(g for g in range(m.ngeom) if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_PLANE)
+    colliding = [
+        g for g in range(m.ngeom)
+        if m.geom_bodyid[g] != 0 and (m.geom_contype[g] or m.geom_conaffinity[g])
+    ]  # fmt: skip
+    assert abs(min(mujoco.mj_geomDistance(m, d, plane, g, 10.0, None) for g in colliding)) < 1e-9
     forward = np.reshape(physics.bind(walker.root_body).xmat, (3, 3))[:, 2]  # SKEL +z
     up = np.reshape(physics.bind(walker.torso).xmat, (3, 3))[:, 1]  # SKEL +y
     np.testing.assert_allclose(forward, [1.0, 0.0, 0.0], atol=1e-9)

@@ -1,16 +1,36 @@
-"""Options, keyframes and scene: the stand keyframe puts the lowest collision geom on z = 0."""
+"""Options, keyframes and scene: the stand keyframe puts the lowest collision geom on z = 0.
+
+Standing is checked with MuJoCo's own narrow phase (``mj_geomDistance`` to a floor plane),
+not with the geometry the project used to place the body."""
 
 import mujoco
 import numpy as np
 import pytest
 
 from skel2mjcf.mjcf import build
-from skel2mjcf.mjcf.scene import TIMESTEP, lowest_collision_z, scene_xml
+from skel2mjcf.mjcf.scene import TIMESTEP, scene_xml
 
 
 @pytest.fixture(scope="module")
 def free_model(random_model):
     return build(np.zeros(10), model=random_model, skin=False, bones=False).compile()
+
+
+def floor_gap(built, qpos: np.ndarray) -> float:
+    """Signed distance (m) from the plane z = 0 to the nearest colliding body geom at
+    ``qpos``, by MuJoCo's ``mj_geomDistance`` (negative: below the floor)."""
+    spec = built.spec.copy()
+    spec.worldbody.add_geom(name="gap_floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[5, 5, 1])
+    model = spec.compile()
+    data = mujoco.MjData(model)
+    data.qpos[:] = qpos
+    mujoco.mj_kinematics(model, data)
+    floor = model.geom("gap_floor").id
+    colliding = [
+        g for g in range(model.ngeom)
+        if model.geom_bodyid[g] != 0 and (model.geom_contype[g] or model.geom_conaffinity[g])
+    ]  # fmt: skip
+    return min(mujoco.mj_geomDistance(model, data, floor, g, 10.0, None) for g in colliding)
 
 
 def test_options(free_model, random_model):
@@ -21,12 +41,13 @@ def test_options(free_model, random_model):
     assert servo.compile().opt.integrator == mujoco.mjtIntegrator.mjINT_IMPLICITFAST
 
 
-def test_rest_and_stand_keyframes(free_model):
-    model = free_model
+def test_rest_and_stand_keyframes(random_model):
+    built = build(np.zeros(10), model=random_model, skin=False, bones=False)
+    model = built.compile()
     rest, stand = model.key("rest"), model.key("stand")
     np.testing.assert_array_equal(rest.qpos, model.qpos0)
-    assert lowest_collision_z(model, stand.qpos) == pytest.approx(0.0, abs=1e-9)
-    assert lowest_collision_z(model, rest.qpos) != pytest.approx(0.0, abs=1e-3)
+    assert floor_gap(built, stand.qpos) == pytest.approx(0.0, abs=1e-9)
+    assert floor_gap(built, rest.qpos) != pytest.approx(0.0, abs=1e-3)
     for j in range(model.njnt):  # the stand pose respects every hinge range
         if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE:
             q = stand.qpos[model.jnt_qposadr[j]]
@@ -35,8 +56,8 @@ def test_rest_and_stand_keyframes(free_model):
 
 
 def test_fixed_root_is_moved_to_stand(random_model):
-    model = build(np.zeros(10), model=random_model, skin=False, bones=False, root="fixed").compile()
-    assert lowest_collision_z(model, model.key("stand").qpos) == pytest.approx(0.0, abs=1e-9)
+    built = build(np.zeros(10), model=random_model, skin=False, bones=False, root="fixed")
+    assert floor_gap(built, built.compile().key("stand").qpos) == pytest.approx(0.0, abs=1e-9)
 
 
 def test_scene_includes_body_and_floor(tmp_path, free_model):

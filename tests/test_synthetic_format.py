@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import scipy.sparse
+import skel_by_hand
 import trimesh
 
 from skel2mjcf.model import REQUIRED_KEYS, SPARSE_KEYS, model_from_dict
@@ -77,8 +78,9 @@ def test_written_files_load_back(written):
         assert np.array_equal(model.skin_template_v, raw["skin_template_v"])
         assert np.array_equal(model.J_regressor_osim, raw["J_regressor_osim"].toarray())
         bones = trimesh.load(out / f"{gender}_bones.obj", process=False)
-        aligned = SkelReference(model).aligned_skeleton(np.zeros(10))[0]
-        assert np.abs(bones.vertices - aligned).max() < 1e-6  # the OBJ is the T pose, β = 0
+        # the OBJ is the T pose at β = 0, as the second implementation computes it
+        aligned = skel_by_hand.forward(raw, np.zeros(46), np.zeros(10), np.zeros(3))
+        assert np.abs(bones.vertices - aligned["aligned_skeleton"]).max() < 1e-6
 
 
 @pytest.mark.parametrize("gender", ["male", "female"])

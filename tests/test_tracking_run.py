@@ -9,11 +9,13 @@ from __future__ import annotations
 import functools
 import json
 
+import mujoco
 import numpy as np
 import pytest
 from tracking_fixtures import WALK, standing_clip, walk, walk_body
 
 from skel2mjcf.cli import main
+from skel2mjcf.skeleton import JOINT_NAMES
 from skel2mjcf.tracking import track, tracking_report
 
 SLICE = 1.0  # s of the walk tracked in tests
@@ -21,8 +23,13 @@ TOP_LEVEL = ("mean_joint_error_mm", "fell", "seconds_tracked", "residual_force_m
 
 
 @functools.cache
+def _walk_run(residual: bool):
+    return track(walk(), walk_body(), residual=residual, duration=SLICE)
+
+
+@functools.cache
 def _walk_report(residual: bool) -> dict:
-    return tracking_report(track(walk(), walk_body(), residual=residual, duration=SLICE))
+    return tracking_report(_walk_run(residual))
 
 
 def test_stands_still_without_residual() -> None:
@@ -41,9 +48,22 @@ def test_walk_with_residual_tracks_closely() -> None:
     assert report["residual_force_max_pct_bw"] >= report["residual_force_mean_pct_bw"]
     series = report["per_frame"]
     assert len(series["time_s"]) == len(series["joint_error_mm"]) == 121  # 120 fps, 1 s
-    assert np.mean(series["joint_error_mm"]) == pytest.approx(
-        report["mean_joint_error_mm"], rel=0.1
-    )
+
+
+def test_reported_joint_error_is_the_simulated_bodies_distance_to_the_reference() -> None:
+    """The report's mean joint error, recomputed from the recorded ``qpos`` with MuJoCo's own
+    kinematics (not the tracker's recorded body positions)."""
+    result = _walk_run(True)
+    model = walk_body().compile()
+    data = mujoco.MjData(model)
+    ids = [model.body(name).id for name in JOINT_NAMES]
+    errors = []
+    for qpos, reference in zip(result.qpos, result.reference.body_pos, strict=False):
+        data.qpos[:] = qpos
+        mujoco.mj_kinematics(model, data)
+        errors.append(np.linalg.norm(data.xpos[ids] - reference, axis=1).mean())
+    expected = 1000.0 * np.mean(errors)
+    assert _walk_report(True)["mean_joint_error_mm"] == pytest.approx(expected, abs=1e-3)
 
 
 def test_walk_without_residual_keeps_its_feet() -> None:
@@ -52,7 +72,9 @@ def test_walk_without_residual_keeps_its_feet() -> None:
     on average (measured: 59 mm; the contact-free residual plan of before fell at 1.04 s)."""
     report = _walk_report(False)
     assert report["residual_force_mean_pct_bw"] == 0.0  # nothing applied
-    assert report["unmet_root_force_pct_bw"]["mean"] > 0.0
+    # what the contacts cannot supply of the reference's root wrench: measured 395 % of body
+    # weight on average (the clip's accelerations ask for more than feet on a floor give)
+    assert report["unmet_root_force_pct_bw"]["mean"] == pytest.approx(395.3, rel=0.2)
     assert not report["fell"] and report["seconds_tracked"] == pytest.approx(SLICE)
     assert report["mean_joint_error_mm"] < 80.0
 
