@@ -1,6 +1,6 @@
 """Loading, validating and writing SKEL model files (``skel_<gender>.pkl``, format 1.1.1).
 
-A model file is a Python pickle of a dict (SKEL_MATH.md section 1). Pickles can run code
+A model file is a Python pickle of a dict (skel2mjcf/SKEL_MATH.md §1). Pickles can run code
 when loaded, so every pickle this project reads goes through :func:`safe_load_pickle`, a
 restricted unpickler that admits only numpy arrays and dtypes, scipy sparse matrices and
 plain builtins: a hostile file raises :class:`ModelFileError` instead of running anything.

@@ -1,6 +1,6 @@
 """The SKEL forward function in plain numpy: the project's reference for correctness.
 
-Implements SKEL_MATH.md section 4 exactly, quirks included, in float64 and vectorised
+Implements skel2mjcf/SKEL_MATH.md §4 exactly, quirks included, in float64 and vectorised
 over a batch of frames (no Python loop over frames). Frames and units: the SKEL world
 frame (Y up, the body faces +Z, its left is +X), metres, radians.
 
@@ -37,7 +37,7 @@ _PELVIS_NEWTON_STEPS = 3
 #: Bytes one blending chunk may use for its per-vertex transforms (bounds peak memory).
 _BLEND_CHUNK_BYTES = 48 * 2**20
 
-# Bone-scale overrides measured on the skin (SKEL_MATH.md 4.9):
+# Bone-scale overrides measured on the skin (skel2mjcf/SKEL_MATH.md §4.9):
 # (joint, bone axis, world axis, vertex 1, vertex 2).
 _VERTEX_SCALES = (
     (13, 0, 2, 410, 384),  # head depth: between the eyes - back of the head
@@ -55,7 +55,8 @@ _SCALE_VERTICES = np.array(
 
 
 def axis_angle_rotation(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
-    """Rotation matrices for the axis-angle vectors ``angle · axis`` (Rodrigues).
+    """Rotation matrices for the axis-angle vectors ``angle · axis`` (Rodrigues, §3 of
+    skel2mjcf/SKEL_MATH.md).
 
     ``axis`` (..., 3) is *not* re-normalised: the rotation angle is ``angle·|axis|``, as in
     SKEL. Broadcasts ``axis`` against ``angle`` (...,); returns (..., 3, 3).
@@ -125,7 +126,7 @@ def pelvis_angles(pelvis_axes: np.ndarray, rotation: np.ndarray) -> np.ndarray:
 
 
 def align_vectors(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """SKEL's ``align(a, b)``: the rotation taking direction ``a`` onto ``b`` (..., 3, 3).
+    """SKEL's ``align(a, b)`` (skel2mjcf/SKEL_MATH.md §4.3): ``a`` onto ``b`` (..., 3, 3).
 
     ``I + K + K²(1-c)/s²`` with ``v = â×b̂``, ``c = â·b̂``, ``s = |v| + 2.220446e-16``;
     NaN entries (from zero-length vectors) become 0, as in SKEL.
@@ -147,7 +148,8 @@ def align_vectors(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 def rest_bone_orientations(
     local_offsets: np.ndarray, apose_offsets: np.ndarray, base_rot: np.ndarray, children: np.ndarray
 ) -> np.ndarray:
-    """``Rk_i = align(R_base_i·osim_vect_i, bone_vect_i)·R_base_i`` (SKEL_MATH.md 4.3).
+    """``Rk_i = align(R_base_i·osim_vect_i, bone_vect_i)·R_base_i`` (skel2mjcf/SKEL_MATH.md
+    §4.3).
 
     ``local_offsets`` (..., 24, 3) are ``J_`` (``J_0``, else ``J_i - J_parent``), the
     ``apose_offsets`` (24, 3) the BSM translations ``a_i``, ``base_rot`` (24, 3, 3) the
@@ -182,7 +184,7 @@ def spine_offset(alpha_bend: np.ndarray, alpha_ext: np.ndarray, length: np.ndarr
     """Translation of a constant-curvature spine joint, ``C(α_b, α_e, l) - C(0, 0, l)``.
 
     In the parent joint's frame, metres, shape (..., 3). ``C = (-x(α_b), y(α_b)+y(α_e),
-    -x(α_e))`` (SKEL_MATH.md 4.5); zero at α = 0. Twist does not move the joint.
+    -x(α_e))`` (skel2mjcf/SKEL_MATH.md §4.5); zero at α = 0. Twist does not move the joint.
     """
     length = np.asarray(length, dtype=np.float64)
     xb, yb = _arc(alpha_bend, length)
@@ -193,7 +195,8 @@ def spine_offset(alpha_bend: np.ndarray, alpha_ext: np.ndarray, length: np.ndarr
 def scapula_offset(
     side: str, abduction: np.ndarray, elevation: np.ndarray, width: np.ndarray, height: np.ndarray
 ) -> np.ndarray:
-    """Translation of the scapula joint on its ellipsoid, ``S(ab, el) - S(0, 0)`` (..., 3).
+    """Translation of the scapula joint on its ellipsoid, ``S(ab, el) - S(0, 0)`` (..., 3)
+    (skel2mjcf/SKEL_MATH.md §4.5).
 
     ``side`` is ``'r'`` or ``'l'``; ``width`` = |J19 - J14| and ``height`` = |J12 - J11|
     (metres). In the parent (thorax) frame. Upward rotation does not move the joint.
@@ -249,7 +252,8 @@ def _homogeneous(rot: np.ndarray, trans: np.ndarray) -> np.ndarray:
 
 
 def blend_transforms(weights: np.ndarray, transforms: np.ndarray, points: np.ndarray) -> np.ndarray:
-    """Linear blend skinning: ``Σ_i weights[v, i] · transforms[b, i] · [points[b, v]; 1]``.
+    """Linear blend skinning: ``Σ_i weights[v, i] · transforms[b, i] · [points[b, v]; 1]``
+    (skel2mjcf/SKEL_MATH.md §4.8, §4.9).
 
     Coordinates are stored coordinate-major ("structure of arrays") so that every step
     runs on contiguous planes: ``points`` is (B or 1, 3, V), the result (B, 3, V).
@@ -347,7 +351,7 @@ class SkelReference:
         return finite_batch("betas", betas, NUM_BETAS, batch)
 
     def shaped_vertices(self, betas: np.ndarray) -> np.ndarray:
-        """``v_shaped = T + shapedirs · β`` (B, 6890, 3)."""
+        """``v_shaped = T + shapedirs · β`` (B, 6890, 3) (skel2mjcf/SKEL_MATH.md §4.1)."""
         return self._shaped_soa(self._betas(betas)).transpose(0, 2, 1)
 
     def _shaped_soa(self, betas: np.ndarray) -> np.ndarray:
@@ -355,7 +359,7 @@ class SkelReference:
         return self._template_soa + (betas @ self._shapedirs_t).reshape(-1, 3, NUM_SKIN_VERTS)
 
     def rest_joints(self, betas: np.ndarray) -> np.ndarray:
-        """Rest joint centres ``J = J_regressor_osim · v_shaped`` (B, 24, 3)."""
+        """Rest joints ``J = J_regressor_osim · v_shaped`` (B, 24, 3) (SKEL_MATH.md §4.2)."""
         betas = self._betas(betas)
         return self._joint_template + np.einsum("Bb,bjc->Bjc", betas, self._joint_dirs)
 
@@ -390,7 +394,11 @@ class SkelReference:
         return _scapula_dims(self.rest_joints(betas))
 
     def bone_scales(self, betas: np.ndarray) -> np.ndarray:
-        """Per-bone, per-axis scale ``s`` of the skeleton mesh (B, 24, 3) (SKEL_MATH.md 4.9)."""
+        """Per-bone, per-axis scale ``s`` of the skeleton mesh (B, 24, 3).
+
+        skel2mjcf/SKEL_MATH.md §4.9: shaped over BSM bone lengths, with the head, hand and
+        thorax-depth axes measured between skin vertices.
+        """
         state = self.shape_state(betas)
         return self._bone_scales(state)
 
@@ -425,7 +433,7 @@ class SkelReference:
         return _homogeneous(state.bone_orientations * scale[:, :, None, :], state.rest_joints)
 
     def aligned_skeleton(self, betas: np.ndarray) -> np.ndarray:
-        """The skeleton mesh aligned to the T pose (q = 0) for each β (B, Nk, 3)."""
+        """The skeleton mesh aligned to the T pose (q = 0) for each β (B, Nk, 3) (§4.9)."""
         state = self.shape_state(betas)
         return self._aligned_skeleton_soa(state).transpose(0, 2, 1)
 
@@ -436,7 +444,7 @@ class SkelReference:
 
     # ------------------------------------------------------------------------- posing
     def local_rotations(self, state: ShapeState, poses: np.ndarray) -> np.ndarray:
-        """``R_i = M_i · Rp_i(q) · M_iᵀ`` for each joint (B, 24, 3, 3)."""
+        """``R_i = M_i · Rp_i(q) · M_iᵀ`` per joint (B, 24, 3, 3) (SKEL_MATH.md §3, §4.4)."""
         # Rodrigues with the constant axes: R = I + sin(q|a|)·K + (1 - cos(q|a|))·K².
         angle = poses * self._axis_norms
         dof_rot = (
@@ -454,7 +462,7 @@ class SkelReference:
         return frames @ joint_rot @ np.swapaxes(frames, -1, -2)
 
     def local_translations(self, state: ShapeState, poses: np.ndarray) -> np.ndarray:
-        """``t_i = J_i`` plus the spine and scapula offsets (B, 24, 3), parent frame."""
+        """``t_i = J_i`` plus the spine and scapula offsets (B, 24, 3), parent frame (§4.5)."""
         trans = np.broadcast_to(state.local_offsets, poses.shape[:1] + (NUM_JOINTS, 3)).copy()
         lengths = _spine_arc_lengths(state.rest_joints)
         for column, (joint, bend, ext) in enumerate(SPINE_OFFSET_DOFS):
@@ -467,7 +475,7 @@ class SkelReference:
         return trans
 
     def global_transforms(self, rot: np.ndarray, trans: np.ndarray) -> np.ndarray:
-        """Chain the local transforms down the tree: ``G_i = G_parent(i) · G_local_i``."""
+        """Chain the local transforms: ``G_i = G_parent(i) · G_local_i`` (SKEL_MATH.md §4.6)."""
         local = np.zeros(rot.shape[:2] + (4, 4))
         local[..., :3, :3] = rot
         local[..., :3, 3] = trans
@@ -478,7 +486,7 @@ class SkelReference:
         return glob
 
     def pose_features(self, rot: np.ndarray) -> np.ndarray:
-        """The 207 pose-corrective features ``(Rs[1:] - I).flatten()`` per frame (B, 207)."""
+        """The 207 pose-corrective features ``(Rs[1:] - I).flatten()`` (B, 207) (§4.7)."""
         smpl_rot = np.broadcast_to(np.eye(3), rot.shape).copy()
         # Later writes win: keep, for each SMPL slot, the last SKEL joint that writes it.
         last = {int(slot): joint for joint, slot in enumerate(SMPL_CORRESP)}

@@ -1,6 +1,6 @@
 """SKEL's kinematic tree, degrees of freedom, joint axes and joint ranges.
 
-Everything here is a constant of the SKEL model definition (SKEL_MATH.md sections 2-3),
+Everything here is a constant of the SKEL model definition (skel2mjcf/SKEL_MATH.md §2-3),
 independent of any model file. Frames: the SKEL/SMPL world frame, Y up, the body faces +Z,
 the body's left is +X. Angles in radians.
 """

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import skel_by_hand
 from pose_layouts import to_body_models_pose
 from random_model import random_model_dict
 
@@ -31,7 +32,10 @@ def test_matches_body_models_on_the_same_file(tmp_path: Path) -> None:
     poses = rng.uniform(DOF_RANGES[:, 0], DOF_RANGES[:, 1], size=(4, 46))
     betas = rng.normal(size=(4, 10))
     body, head = to_body_models_pose(poses)
-    out = ours.forward(poses, betas, skeleton_mesh=False)
+    out = ours.forward(poses, betas)
+    identity = theirs.prepare_identity(betas)
+    np.testing.assert_allclose(identity["rest_vertices"], out.v_shaped, atol=1e-6, rtol=0)
+    np.testing.assert_allclose(identity["rest_joints"], out.rest_joints, atol=1e-6, rtol=0)
     # body-models keeps some arrays in float32: agreement to well under a micrometre.
     skin = theirs.forward_vertices(body, head, shape=betas)
     np.testing.assert_allclose(skin, out.skin_verts, atol=1e-6, rtol=0)
@@ -40,3 +44,15 @@ def test_matches_body_models_on_the_same_file(tmp_path: Path) -> None:
     np.testing.assert_allclose(
         transforms[..., :3, :3], out.joint_transforms[..., :3, :3], atol=1e-6, rtol=0
     )
+    # body-models has no skeleton mesh: pose the aligned bones with its joint transforms,
+    # X_i = G_i · Translate(-J_i), and compare with the reference's posed skeleton mesh.
+    model = load_model(path)
+    aligned = ours.aligned_skeleton(betas)
+    for b in range(len(poses)):
+        moves = []
+        for i in range(24):
+            move = np.array(transforms[b, i], dtype=np.float64)
+            move[:3, 3] -= move[:3, :3] @ out.rest_joints[b, i]
+            moves.append(move)
+        posed = skel_by_hand.blend(model.skel_weights, moves, aligned[b])
+        np.testing.assert_allclose(posed, out.skel_verts[b], atol=1e-6, rtol=0)

@@ -1,7 +1,7 @@
 """Slide joints that reproduce SKEL's spine and scapula translations, and their couplings.
 
 SKEL moves the spine joints (constant curvature) and the scapulae (on an ellipsoid) by an
-offset in the parent's frame that depends on the joint's own angles (SKEL_MATH.md 4.5);
+offset in the parent's frame that depends on the joint's own angles (skel2mjcf/SKEL_MATH.md §4.5);
 the offset formulas come from :mod:`skel2mjcf.reference`. MuJoCo represents each offset
 component as a slide joint on the ``<joint>_offset`` body whose value is a function of one
 *driver* ``s = Σ c_k·q_k`` of SKEL angles:
