@@ -8,6 +8,7 @@ import pytest
 from built_models import built
 from dm_control import composer, mjcf
 from dm_control.locomotion.arenas import floors
+from floor_gap import floor_gap
 
 from skel2mjcf.dm_control import SkelWalker, make_environment
 from skel2mjcf.dm_control.walker import TOUCH_BODIES
@@ -93,11 +94,7 @@ def test_upright_pose_stands_on_the_floor_facing_plus_x(model) -> None:
     physics.forward()
     m, d = physics.model.ptr, physics.data.ptr
     plane = next(g for g in range(m.ngeom) if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_PLANE)
-    colliding = [
-        g for g in range(m.ngeom)
-        if m.geom_bodyid[g] != 0 and (m.geom_contype[g] or m.geom_conaffinity[g])
-    ]  # fmt: skip
-    assert abs(min(mujoco.mj_geomDistance(m, d, plane, g, 10.0, None) for g in colliding)) < 1e-9
+    assert abs(floor_gap(m, d, plane)) < 1e-9
     forward = np.reshape(physics.bind(walker.root_body).xmat, (3, 3))[:, 2]  # SKEL +z
     up = np.reshape(physics.bind(walker.torso).xmat, (3, 3))[:, 1]  # SKEL +y
     np.testing.assert_allclose(forward, [1.0, 0.0, 0.0], atol=1e-9)

@@ -6,6 +6,7 @@ not with the geometry the project used to place the body."""
 import mujoco
 import numpy as np
 import pytest
+from floor_gap import floor_gap
 
 from skel2mjcf.mjcf import build
 from skel2mjcf.mjcf.scene import TIMESTEP, scene_xml
@@ -16,21 +17,15 @@ def free_model(random_model):
     return build(np.zeros(10), model=random_model, skin=False, bones=False).compile()
 
 
-def floor_gap(built, qpos: np.ndarray) -> float:
-    """Signed distance (m) from the plane z = 0 to the nearest colliding body geom at
-    ``qpos``, by MuJoCo's ``mj_geomDistance`` (negative: below the floor)."""
+def _gap(built, qpos: np.ndarray) -> float:
+    """:func:`floor_gap` of ``built`` at ``qpos`` over an added plane z = 0."""
     spec = built.spec.copy()
     spec.worldbody.add_geom(name="gap_floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[5, 5, 1])
     model = spec.compile()
     data = mujoco.MjData(model)
     data.qpos[:] = qpos
     mujoco.mj_kinematics(model, data)
-    floor = model.geom("gap_floor").id
-    colliding = [
-        g for g in range(model.ngeom)
-        if model.geom_bodyid[g] != 0 and (model.geom_contype[g] or model.geom_conaffinity[g])
-    ]  # fmt: skip
-    return min(mujoco.mj_geomDistance(model, data, floor, g, 10.0, None) for g in colliding)
+    return floor_gap(model, data, model.geom("gap_floor").id)
 
 
 def test_options(free_model, random_model):
@@ -46,8 +41,8 @@ def test_rest_and_stand_keyframes(random_model):
     model = built.compile()
     rest, stand = model.key("rest"), model.key("stand")
     np.testing.assert_array_equal(rest.qpos, model.qpos0)
-    assert floor_gap(built, stand.qpos) == pytest.approx(0.0, abs=1e-9)
-    assert floor_gap(built, rest.qpos) != pytest.approx(0.0, abs=1e-3)
+    assert _gap(built, stand.qpos) == pytest.approx(0.0, abs=1e-9)
+    assert _gap(built, rest.qpos) != pytest.approx(0.0, abs=1e-3)
     for j in range(model.njnt):  # the stand pose respects every hinge range
         if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE:
             q = stand.qpos[model.jnt_qposadr[j]]
@@ -57,7 +52,7 @@ def test_rest_and_stand_keyframes(random_model):
 
 def test_fixed_root_is_moved_to_stand(random_model):
     built = build(np.zeros(10), model=random_model, skin=False, bones=False, root="fixed")
-    assert floor_gap(built, built.compile().key("stand").qpos) == pytest.approx(0.0, abs=1e-9)
+    assert _gap(built, built.compile().key("stand").qpos) == pytest.approx(0.0, abs=1e-9)
 
 
 def test_scene_includes_body_and_floor(tmp_path, free_model):

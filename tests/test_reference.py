@@ -152,6 +152,21 @@ def test_batch_equals_per_sample(random_model: SkelModel) -> None:
             np.testing.assert_allclose(getattr(batch, key)[b], getattr(single, key)[0], atol=1e-13)
 
 
+def test_long_batches_blend_in_chunks(random_model: SkelModel) -> None:
+    """More frames than one blending chunk holds (76 at 6890 vertices) give the same result
+    as frames posed one by one; one β for all, and one β per frame."""
+    ref = SkelReference(random_model)
+    rng = np.random.default_rng(12)
+    poses, betas = random_poses(rng, 100), rng.normal(size=(100, 10))
+    shared = ref.forward(poses, betas[0], skeleton_mesh=False)
+    each = ref.forward(poses, betas, skeleton_mesh=False)
+    for b in (0, 77, 99):
+        alone = ref.forward(poses[b], betas[b], skeleton_mesh=False).skin_verts[0]
+        np.testing.assert_allclose(each.skin_verts[b], alone, atol=1e-13)
+        alone = ref.forward(poses[b], betas[0], skeleton_mesh=False).skin_verts[0]
+        np.testing.assert_allclose(shared.skin_verts[b], alone, atol=1e-13)
+
+
 def test_float32_inputs_are_computed_in_float64(random_model: SkelModel) -> None:
     ref = SkelReference(random_model)
     poses = random_poses(np.random.default_rng(7), 3)
