@@ -25,6 +25,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -128,6 +129,52 @@ def statuses(workdir: Path, module: str) -> dict[str, str]:
     return found
 
 
+#: Survivors whose change cannot alter a result: (regex on the mutated line, why).
+EQUIVALENT = (
+    (r"errstate\(", "floating-point warning settings only"),
+    (r"chunk|_BLEND_CHUNK_BYTES", "chunk size of the blending: memory, not values"),
+    (r"reshape\(.*-2\b", "numpy infers any negative size, as for -1"),
+    (
+        r"dtype=None|np\.asarray\(\w+, \)",
+        "float32 input, promoted exactly by the float64 math after",
+    ),
+    (r"np\.where\(theta > 0\.0, theta, 2\.0\)", "the axis vector is 0 there: any divisor gives 0"),
+    (r"range\(0, batch, \)", "chunks of one frame overlap but give the same values"),
+    (r"norm\(self\._apose_trans, axis=\+1\)", "a 2-D array: axis +1 is axis -1"),
+    (r"einsum\(\"[A-Z,>-]+\"", "the same einsum subscripts in capitals"),
+    (r"nan_to_num\(rot, \)", "nan=0.0 is the default"),
+    (r"- _EPS_ALIGN", "only s² is used: ±ε give the same result"),
+    (r"strict=(None|False)", "zip of equal-length sequences"),
+    (r"stacklevel=", "where a warning points, not what it says"),
+)
+
+
+def _change(target: Path, name: str) -> str:
+    """The mutated line(s) of mutant ``name`` (``+`` lines of ``mutmut show``)."""
+    shown = subprocess.run(
+        ["mutmut", "show", name], cwd=target, capture_output=True, text=True,
+        env=dict(os.environ, PYTHONPATH=""), check=False,
+    ).stdout  # fmt: skip
+    return " | ".join(
+        line[1:].strip() for line in shown.splitlines() if line.startswith("+ ") or
+        (line.startswith("+") and not line.startswith("+++"))
+    )  # fmt: skip
+
+
+def survivor_table(workdir: Path, modules: list[str]) -> None:
+    """Each surviving mutant's change, and why it is equivalent where a pattern says so."""
+    print("\n| survivor | change | equivalent because |\n|---|---|---|")
+    for module in modules:
+        target = _folder(workdir, module)
+        for name, status in statuses(workdir, module).items():
+            if status != "survived":
+                continue
+            change = _change(target, name)
+            why = next((w for pattern, w in EQUIVALENT if re.search(pattern, change)), "")
+            short = name.rsplit(".", 1)[-1]
+            print(f"| {short} | `{change.replace('|', '/')}` | {why} |")
+
+
 def report(workdir: Path, modules: list[str], survivors: bool) -> int:
     """Print the kill-rate table; returns the number of modules without results."""
     print(f"| module | mutants | killed | survived | other | kill rate |\n|{'---|' * 6}")
@@ -144,10 +191,7 @@ def report(workdir: Path, modules: list[str], survivors: bool) -> int:
         rate = 100.0 * killed / max(1, killed + survived)
         print(f"| {module} | {len(found)} | {killed} | {survived} | {other} | {rate:.1f} % |")
     if survivors:
-        for module in modules:
-            for name, status in statuses(workdir, module).items():
-                if status not in ("killed", "timeout"):
-                    print(f"{status}: {name}")
+        survivor_table(workdir, modules)
     return missing
 
 
