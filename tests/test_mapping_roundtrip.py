@@ -44,17 +44,39 @@ def test_free_root_pose() -> None:
     np.testing.assert_allclose(qpos[:, :3], (mapping.root_joint + trans) @ SKEL_TO_MUJOCO.T)
 
 
+def _tree(joints: np.ndarray, axes: np.ndarray, root: str) -> mujoco.MjModel:
+    """A bare kinematic tree (unit masses) at rest joints ``joints`` with DOF axes ``axes``."""
+    spec = mujoco.MjSpec()
+    tree = add_kinematic_tree(spec, joints, axes, root=root)
+    for body in tree.bodies + list(tree.offset_bodies.values()):
+        body.mass, body.ipos, body.inertia = 1.0, [0.0, 0.0, 0.0], [0.01] * 3
+    return spec.compile()
+
+
+@pytest.mark.parametrize(("skew", "refused"), [(0.0, False), (1e-4, False), (0.05, True)])
+def test_pelvis_axes_far_from_orthonormal_are_refused(skew: float, refused: bool) -> None:
+    """A free root needs the pelvis axes' directions orthonormal (their lengths may differ):
+    within the tolerance 1e-3 they are accepted, a 3° skew is refused."""
+    axes = Rotation.random(NUM_DOFS, random_state=6).apply([0.0, 0.0, 1.0])
+    axes[:3] = Rotation.random(random_state=2).as_matrix() * [[1.4], [0.7], [1.1]]
+    axes[1] += skew * axes[0] / 1.4
+    joints = np.random.default_rng(5).normal(scale=0.2, size=(len(JOINT_NAMES), 3))
+    model = _tree(joints, axes, "free")
+    if refused:
+        with pytest.raises(ValueError, match="far from orthonormal"):
+            PoseMapping.from_model(model, "free", axes, joints[0], [])
+    else:
+        mapping = PoseMapping.from_model(model, "free", axes, joints[0], [])
+        assert mapping.free_adr == 0 and np.all(mapping.hinge_adr[:3] == -1)
+
+
 def test_non_unit_axes_scale_the_hinge_angle() -> None:
     """SKEL rotates by q·|a| about a/|a|: with axes of norm ≠ 1 the mapping and ranges scale."""
     rng = np.random.default_rng(4)
     axes = Rotation.random(NUM_DOFS, random_state=4).apply([0.0, 0.0, 1.0])
     axes *= rng.uniform(0.5, 1.5, size=(NUM_DOFS, 1))
     joints = rng.normal(scale=0.2, size=(len(JOINT_NAMES), 3))
-    spec = mujoco.MjSpec()
-    tree = add_kinematic_tree(spec, joints, axes, root="fixed")
-    for body in tree.bodies + list(tree.offset_bodies.values()):
-        body.mass, body.ipos, body.inertia = 1.0, [0.0, 0.0, 0.0], [0.01] * 3
-    model = spec.compile()
+    model = _tree(joints, axes, "fixed")
     mapping = PoseMapping.from_model(model, "fixed", axes, joints[0], [])
     poses = rng.uniform(-1.0, 1.0, size=(3, NUM_DOFS))
     data = mujoco.MjData(model)
