@@ -7,11 +7,9 @@ the tests that reach the mutated function). Prints one table row per module: mut
 killed (a test failed or timed out), survived, and the kill rate; ``--survivors`` also
 lists the surviving mutants (``mutmut show NAME`` in the module's folder shows the diff).
 
-Two passes: mutmut first forks every mutant from the process that ran the clean test run
-(fast), but that process holds the test helpers' cached models, built by the unmutated
-code; a mutant of code that runs while building would hide behind them. So every survivor
-of a module outside :data:`FORK_SAFE` is run again, forked from a process that has only
-collected the tests (each mutant then builds its own models).
+Each mutant runs in a process forked from the one that ran the clean test run; the tests'
+``conftest.py`` clears every cached model at the start of each session, so no mutant hides
+behind a model the unmutated code built.
 
     nice -n 10 python benchmarks/mutation.py                 # every module
     nice -n 10 python benchmarks/mutation.py --only mapping  # one module
@@ -46,9 +44,6 @@ MODULES: dict[str, tuple[str, ...]] = {
     "skel2mjcf/mjcf/skin.py": ("tests/test_report_match.py",),
 }
 
-#: Modules whose tests cache nothing computed by the module: one pass is exact.
-FORK_SAFE = ("skel2mjcf/reference.py",)
-
 
 def _copy_checkout(target: Path) -> None:
     """Tracked and untracked-but-not-ignored files of the checkout, copied to ``target``."""
@@ -65,7 +60,7 @@ def _copy_checkout(target: Path) -> None:
             shutil.copy2(source, target / name)
 
 
-def _configure(target: Path, module: str, tests: tuple[str, ...], isolation: str) -> None:
+def _configure(target: Path, module: str, tests: tuple[str, ...]) -> None:
     """Write ``target/pyproject.toml``: the checkout's, plus mutmut's settings for ``module``."""
     config = "\n".join(
         [
@@ -75,7 +70,6 @@ def _configure(target: Path, module: str, tests: tuple[str, ...], isolation: str
             f"only_mutate = [{json.dumps(module)}]",
             f"pytest_add_cli_args_test_selection = {json.dumps(list(tests))}",
             'pytest_add_cli_args = ["-p", "no:cacheprovider"]',
-            f'process_isolation = "{isolation}"',
             "",
         ]
     )
@@ -87,27 +81,18 @@ def _folder(workdir: Path, module: str) -> Path:
     return workdir / Path(module).with_suffix("").as_posix().replace("/", "__")
 
 
-def _mutmut_run(target: Path, max_children: int, names: list[str]) -> None:
-    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", PYTHONPATH="")
-    with open(target / "mutmut.log", "a", encoding="utf-8") as log:
-        subprocess.run(
-            ["mutmut", "run", "--max-children", str(max_children), *names],
-            cwd=target, env=env, stdout=log, stderr=subprocess.STDOUT, check=False,
-        )  # fmt: skip
-
-
 def run_module(workdir: Path, module: str, max_children: int) -> float:
-    """Mutate ``module`` in a fresh copy (both passes); returns the wall time in seconds."""
+    """Mutate ``module`` in a fresh copy; returns the wall time in seconds."""
     target = _folder(workdir, module)
     _copy_checkout(target)
+    _configure(target, module, MODULES[module])
     start = time.perf_counter()
-    _configure(target, module, MODULES[module], "fork")
-    _mutmut_run(target, max_children, [])
-    if module not in FORK_SAFE:
-        survivors = [n for n, s in statuses(workdir, module).items() if s == "survived"]
-        if survivors:
-            _configure(target, module, MODULES[module], "forkserver")
-            _mutmut_run(target, max_children, survivors)
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", PYTHONPATH="")
+    with open(target / "mutmut.log", "w", encoding="utf-8") as log:
+        subprocess.run(
+            ["mutmut", "run", "--max-children", str(max_children)],
+            cwd=target, env=env, stdout=log, stderr=subprocess.STDOUT, check=False,
+        )  # fmt: skip
     return time.perf_counter() - start
 
 

@@ -62,6 +62,19 @@ def _note_skip(report: pytest.CollectReport | pytest.TestReport) -> None:
         _unexpected_skips.append(f"{report.nodeid}: {reason}")
 
 
+def pytest_sessionstart(session: pytest.Session) -> None:
+    """Start every session without cached models or results of the package and the test
+    helpers. A no-op in a normal run; mutation testing runs many sessions in one process,
+    and a cache filled by the unmutated code would hide a mutant."""
+    roots = (str(Path(__file__).parent), str(Path(__file__).parents[1] / "skel2mjcf"))
+    for module in list(sys.modules.values()):
+        if not str(getattr(module, "__file__", "")).startswith(roots):
+            continue
+        for value in list(vars(module).values()):
+            if callable(getattr(value, "cache_clear", None)):
+                value.cache_clear()
+
+
 def pytest_runtest_logreport(report: pytest.TestReport) -> None:
     _note_skip(report)
 
