@@ -7,7 +7,13 @@ import numpy as np
 import pytest
 from built_models import BETA_SET, built, synthetic
 
-from skel2mjcf.mjcf.couplings import coupled_slides, driver_tendon_name, slide_tendon_name
+from skel2mjcf.mjcf.couplings import (
+    FIT_MARGIN,
+    coupled_slides,
+    driver_tendon_name,
+    fit_quartic,
+    slide_tendon_name,
+)
 from skel2mjcf.reference import SkelReference, scapula_offset, spine_offset
 from skel2mjcf.report import random_poses
 from skel2mjcf.skeleton import DOF_NAMES, JOINT_DOFS, SCAPULA_JOINTS, SPINE_JOINTS
@@ -38,6 +44,27 @@ def test_slides_sum_to_the_reference_offsets(gender: str) -> None:
         np.testing.assert_allclose(total, expected, atol=1e-15, rtol=0)
         # the offsets move the joints by centimetres: the test is not vacuous
         assert np.abs(expected).max() > 5e-3
+
+
+@pytest.mark.parametrize("gender", ["male", "female"])
+@pytest.mark.parametrize("scale", [1.0, 0.8])
+def test_quartic_fit_of_each_slide(gender: str, scale: float) -> None:
+    """``fit_quartic`` on its own: c0 = 0, fitted over the driver range widened by the margin,
+    the stated worst error is what independent points show (and within the target), and the
+    polynomial's variable is ``scale · s`` (MuJoCo's hinge angle)."""
+    slides, _, _ = _slides(gender, "random")
+    rng = np.random.default_rng(7)
+    for slide in slides:
+        fit = fit_quartic(slide, scale)
+        lo, hi = slide.driver_range()
+        margin = FIT_MARGIN * (hi - lo)
+        assert fit.fit_range == pytest.approx((lo - margin, hi + margin), abs=1e-15)
+        assert fit.polycoef[0] == 0.0 and 0.0 < fit.max_error <= FIT_TARGET, slide.name
+        s = np.concatenate([[lo, hi], rng.uniform(lo, hi, 2000)])
+        error = np.abs(fit.evaluate(s) - slide.offset(s)).max()
+        assert 0.8 * fit.max_error <= error <= fit.max_error * 1.01 + 1e-12, slide.name
+        by_hand = sum(c * (scale * s) ** k for k, c in enumerate(fit.polycoef))
+        np.testing.assert_allclose(fit.evaluate(s), by_hand, atol=1e-15)
 
 
 @pytest.mark.parametrize("gender", ["male", "female"])
