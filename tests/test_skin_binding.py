@@ -1,0 +1,75 @@
+"""A skin added by ``add_lbs_skin`` moves, in MuJoCo, as linear blend skinning computed by
+hand from MuJoCo's body poses: ``Σ_i w_i · X_i · X_i(bind)⁻¹ · v``."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from skel2mjcf.mjcf.kinematic_tree import SKEL_TO_MUJOCO, add_kinematic_tree
+from skel2mjcf.mjcf.skin import add_lbs_skin, skin_vertices
+from skel2mjcf.skeleton import JOINT_NAMES, NUM_DOFS, NUM_JOINTS
+
+NUM_VERTS = 80
+
+
+def _spec(rng: np.random.Generator) -> tuple[mujoco.MjSpec, np.ndarray]:
+    joints = rng.normal(scale=0.2, size=(NUM_JOINTS, 3))
+    axes = Rotation.random(NUM_DOFS, random_state=4).apply([0.0, 0.0, 1.0])
+    spec = mujoco.MjSpec()
+    tree = add_kinematic_tree(spec, joints, axes, root="fixed")
+    for body in tree.bodies + list(tree.offset_bodies.values()):
+        body.mass, body.ipos, body.inertia = 1.0, [0.0, 0.0, 0.0], [0.01] * 3
+    return spec, joints
+
+
+def _weights(rng: np.random.Generator) -> np.ndarray:
+    """Three random bones per vertex among bones 0-19 (20-23 stay unused)."""
+    weights = np.zeros((NUM_VERTS, NUM_JOINTS))
+    for v in range(NUM_VERTS):
+        weights[v, rng.choice(20, size=3, replace=False)] = rng.uniform(0.1, 1.0, size=3)
+    return weights / weights.sum(axis=1, keepdims=True)
+
+
+def test_mujoco_skin_is_blend_skinning_by_hand() -> None:
+    rng = np.random.default_rng(3)
+    spec, joints = _spec(rng)
+    verts = rng.normal(scale=0.3, size=(NUM_VERTS, 3))
+    faces = rng.integers(0, NUM_VERTS, size=(50, 3))
+    weights = _weights(rng)
+    skin = add_lbs_skin(
+        spec, "test_skin", verts, faces, weights, joints, group=2, rgba=(1, 0, 0, 1)
+    )
+    assert list(skin.rgba) == [1, 0, 0, 1]
+    model = spec.compile()
+    assert model.skin_group[0] == 2 and model.skin_bonenum[0] == 20
+    data = mujoco.MjData(model)
+    data.qpos[:] = rng.uniform(-0.8, 0.8, size=model.nq)
+    mujoco.mj_kinematics(model, data)
+    option = mujoco.MjvOption()
+    option.skingroup[:] = 1
+    posed = skin_vertices(model, data, mujoco.MjvScene(model, maxgeom=100), option)[0]
+    # bind pose: body i at SKEL_TO_MUJOCO·J_i with rotation SKEL_TO_MUJOCO (the rest frame)
+    bind = verts @ SKEL_TO_MUJOCO.T
+    expected = np.zeros_like(bind)
+    for i, name in enumerate(JOINT_NAMES):
+        body = model.body(name).id
+        rot = data.xmat[body].reshape(3, 3) @ SKEL_TO_MUJOCO.T
+        moved = (bind - SKEL_TO_MUJOCO @ joints[i]) @ rot.T + data.xpos[body]
+        expected += weights[:, i : i + 1] * moved
+    assert np.abs(expected - bind).max() > 0.05  # the pose moves the skin
+    np.testing.assert_allclose(posed, expected, atol=2e-6)  # MuJoCo's skin is float32
+
+
+def test_bad_weights_are_refused() -> None:
+    rng = np.random.default_rng(4)
+    spec, joints = _spec(rng)
+    verts, faces = rng.normal(size=(NUM_VERTS, 3)), np.zeros((1, 3), dtype=int)
+    weights = _weights(rng)
+    with pytest.raises(ValueError, match=r"skin 'a': weights \(80, 23\) for 80 vertices"):
+        add_lbs_skin(spec, "a", verts, faces, weights[:, :23], joints)
+    weights[5] = 0.0
+    with pytest.raises(ValueError, match="skin 'b': some vertices have no positive weight"):
+        add_lbs_skin(spec, "b", verts, faces, weights, joints)
