@@ -39,18 +39,21 @@ def test_mujoco_skin_is_blend_skinning_by_hand() -> None:
     verts = rng.normal(scale=0.3, size=(NUM_VERTS, 3))
     faces = rng.integers(0, NUM_VERTS, size=(50, 3))
     weights = _weights(rng)
-    skin = add_lbs_skin(
-        spec, "test_skin", verts, faces, weights, joints, group=2, rgba=(1, 0, 0, 1)
-    )
+    skin = add_lbs_skin(spec, "lbs", verts, faces, weights, joints, group=2, rgba=(1, 0, 0, 1))
     assert list(skin.rgba) == [1, 0, 0, 1]
+    # a second skin (default group, no inflation) of the same vertices, a third inflated one
+    add_lbs_skin(spec, "second", verts, faces, weights, joints)
+    add_lbs_skin(spec, "inflated", verts, faces, weights, joints, inflate=0.002)
     model = spec.compile()
-    assert model.skin_group[0] == 2 and model.skin_bonenum[0] == 20
+    assert [model.skin(n).id for n in ("lbs", "second", "inflated")] == [0, 1, 2]
+    assert list(model.skin_group) == [2, 0, 0] and model.skin_bonenum[0] == 20
+    np.testing.assert_allclose(model.skin_inflate, [0.0, 0.0, 0.002], rtol=1e-6)
     data = mujoco.MjData(model)
     data.qpos[:] = rng.uniform(-0.8, 0.8, size=model.nq)
     mujoco.mj_kinematics(model, data)
     option = mujoco.MjvOption()
     option.skingroup[:] = 1
-    posed = skin_vertices(model, data, mujoco.MjvScene(model, maxgeom=100), option)[0]
+    posed, second, _ = skin_vertices(model, data, mujoco.MjvScene(model, maxgeom=100), option)
     # bind pose: body i at SKEL_TO_MUJOCO·J_i with rotation SKEL_TO_MUJOCO (the rest frame)
     bind = verts @ SKEL_TO_MUJOCO.T
     expected = np.zeros_like(bind)
@@ -61,6 +64,7 @@ def test_mujoco_skin_is_blend_skinning_by_hand() -> None:
         expected += weights[:, i : i + 1] * moved
     assert np.abs(expected - bind).max() > 0.05  # the pose moves the skin
     np.testing.assert_allclose(posed, expected, atol=2e-6)  # MuJoCo's skin is float32
+    np.testing.assert_allclose(second, expected, atol=2e-6)
 
 
 def test_bad_weights_are_refused() -> None:
