@@ -32,7 +32,8 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 
-#: module -> the fast tests that check it (each kills mutants of that module only).
+#: module -> the fast tests that check it: none builds a full model (a build per mutant would
+#: take hours on two cores), so code that only runs while building is checked elsewhere.
 MODULES: dict[str, tuple[str, ...]] = {
     "skel2mjcf/reference.py": (
         "tests/test_reference.py",
@@ -43,14 +44,10 @@ MODULES: dict[str, tuple[str, ...]] = {
         "tests/test_mapping_roundtrip.py::test_non_unit_axes_scale_the_hinge_angle",
         "tests/test_mapping_roundtrip.py::test_pelvis_axes_far_from_orthonormal_are_refused",
         "tests/test_mapping_roundtrip.py::test_pelvis_angles_for_nearly_orthonormal_axes",
-        "tests/test_mapping_roundtrip.py::test_input_errors",
-        "tests/test_mapping_roundtrip.py::test_round_trip",
     ),
     "skel2mjcf/mjcf/couplings.py": (
         "tests/test_build_couplings.py::test_slides_sum_to_the_reference_offsets",
         "tests/test_build_couplings.py::test_quartic_fit_of_each_slide",
-        "tests/test_build_couplings.py::test_equalities_and_tendons_in_the_model",
-        "tests/test_build_couplings.py::test_constraints_hold_at_exact_poses",
     ),
     "skel2mjcf/mjcf/skin.py": ("tests/test_skin_binding.py",),
 }
