@@ -44,6 +44,7 @@ MODULES: dict[str, tuple[str, ...]] = {
         "tests/test_mapping_roundtrip.py::test_non_unit_axes_scale_the_hinge_angle",
         "tests/test_mapping_roundtrip.py::test_pelvis_axes_far_from_orthonormal_are_refused",
         "tests/test_mapping_roundtrip.py::test_pelvis_angles_for_nearly_orthonormal_axes",
+        "tests/test_mapping_roundtrip.py::test_input_errors",
     ),
     "skel2mjcf/mjcf/couplings.py": (
         "tests/test_build_couplings.py::test_slides_sum_to_the_reference_offsets",

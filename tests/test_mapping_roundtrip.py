@@ -90,18 +90,33 @@ def test_non_unit_axes_scale_the_hinge_angle() -> None:
             # body world rotation = Rx90·G: parentᵀ·child is the SKEL local rotation
             local = parent.T @ data.xmat[body.id].reshape(3, 3)
             np.testing.assert_allclose(local, axis_angle_rotation(axes[dof], pose[dof]), atol=1e-12)
-    np.testing.assert_allclose(mapping.skel_from_qpos(mapping.qpos_from_skel(poses))[0], poses)
+    back, back_trans = mapping.skel_from_qpos(mapping.qpos_from_skel(poses, np.ones((3, 3))))
+    np.testing.assert_allclose(back, poses, atol=1e-12)
+    # a fixed root pins the pelvis at its rest place: trans is ignored, and read back as 0
+    np.testing.assert_allclose(back_trans, 0.0, atol=1e-12)
+    assert mapping.fixed_trans.shape == (3,)
 
 
-def test_input_errors() -> None:
-    mapping = built("male", "zero").mapping
-    with pytest.raises(InputError, match="poses"):
-        mapping.qpos_from_skel(np.zeros((2, 45)))
-    with pytest.raises(InputError, match="NaN"):
-        mapping.qpos_from_skel(np.full((1, 46), np.nan))
-    with pytest.raises(InputError, match="rows"):
-        mapping.qpos_from_skel(np.zeros((2, 46)), np.zeros((3, 3)))
-    with pytest.raises(InputError, match="qpos"):
+@pytest.mark.parametrize("root", ["fixed", "free"])
+def test_input_errors(root: str) -> None:
+    rng = np.random.default_rng(8)
+    axes = np.tile(np.eye(3), (16, 1))[:NUM_DOFS]
+    joints = rng.normal(scale=0.2, size=(len(JOINT_NAMES), 3))
+    mapping = PoseMapping.from_model(_tree(joints, axes, root), root, axes, joints[0], [])
+    for bad, message in (
+        (np.zeros((2, 45)), r"poses must have shape \(B, 46\)"),
+        (np.full((1, 46), np.nan), "poses contains NaN"),
+    ):
+        with pytest.raises(InputError, match=message):
+            mapping.qpos_from_skel(bad)
+    for bad, message in (
+        (np.zeros((3, 3)), "trans has 3 rows but poses have 2"),
+        (np.zeros((2, 4)), r"trans must have shape \(B, 3\)"),
+        (np.full((2, 3), np.inf), "trans contains NaN"),
+    ):
+        with pytest.raises(InputError, match=message):
+            mapping.qpos_from_skel(np.zeros((2, 46)), bad)
+    with pytest.raises(InputError, match=rf"qpos must have shape \(B, {mapping.nq}\)"):
         mapping.skel_from_qpos(np.zeros((1, mapping.nq + 1)))
 
 
@@ -116,10 +131,16 @@ def test_pelvis_angles_for_nearly_orthonormal_axes(skew: float) -> None:
     axes[:3] *= [[1.0], [1.0 + 1e-6], [0.999]]
     mapping = PoseMapping(
         nq=7, root="free", hinge_adr=np.full(NUM_DOFS, -1),
-        hinge_scale=np.linalg.norm(axes, axis=1), dof_axes=axes, root_joint=np.zeros(3),
+        hinge_scale=np.linalg.norm(axes, axis=1), dof_axes=axes, root_joint=rng.normal(size=3),
         free_adr=0, slides=(), slide_adr=np.zeros(0, dtype=int), fixed_trans=np.zeros(3),
     )  # fmt: skip
     poses = np.zeros((300, NUM_DOFS))
     poses[:, :3] = rng.uniform(-1.0, 1.0, size=(300, 3)) * 0.999 * np.pi / 2
-    back, _ = mapping.skel_from_qpos(mapping.qpos_from_skel(poses))
+    trans = rng.normal(size=(300, 3))
+    qpos = mapping.qpos_from_skel(poses, trans)
+    back, back_trans = mapping.skel_from_qpos(qpos)
     np.testing.assert_allclose(back[:, :3], poses[:, :3], atol=1e-11, rtol=0)
+    np.testing.assert_allclose(back_trans, trans, atol=1e-12, rtol=0)
+    # the free joint holds the pelvis centre J_0 + trans, turned into MuJoCo's Z-up world
+    np.testing.assert_allclose(qpos[:, :3], (mapping.root_joint + trans) @ SKEL_TO_MUJOCO.T)
+    np.testing.assert_allclose(np.linalg.norm(qpos[:, 3:7], axis=1), 1.0, atol=1e-12)
