@@ -9,6 +9,7 @@ import warnings
 import numpy as np
 import pytest
 
+from skel2mjcf.model_source import load_model
 from skel2mjcf.motion import (
     MotionClip,
     MotionFileError,
@@ -19,6 +20,7 @@ from skel2mjcf.motion import (
     write_mot,
     write_skel_motion,
 )
+from skel2mjcf.motion.opensim_mot import bsm_ground
 from skel2mjcf.motion.world import Z_UP_TO_Y_UP, rotate_world
 from skel2mjcf.reference import SkelReference
 from skel2mjcf.skeleton import DOF_NAMES, DOF_RANGES
@@ -151,7 +153,9 @@ def test_mot_columns_units_and_missing(tmp_path) -> None:
     assert clip.fps == 100.0
     assert np.allclose(clip.poses[:, DOF_NAMES.index("knee_angle_r")], np.pi / 2)
     assert np.allclose(clip.poses[:, DOF_NAMES.index("hip_flexion_l")], -np.pi / 6)
-    assert np.allclose(clip.trans, [[0.0, 0.9, 0.0]])  # metres, not converted
+    # pelvis_t* is the pelvis origin in BSM ground: trans = M_0·pelvis_t - J_0.
+    ground, pelvis = bsm_ground(load_model(None, "male"), np.zeros(10))
+    assert np.allclose(clip.trans, ground @ [0.0, 0.9, 0.0] - pelvis)
     assert np.count_nonzero(clip.poses) == 10
     with pytest.raises(MotionFileError, match="emg_1"):
         read_mot(path, strict=True)
@@ -175,7 +179,6 @@ def test_mot_bad_files(tmp_path) -> None:
     cases = {
         "noend.mot": "inDegrees=yes\ntime\tknee_angle_r\n0 0\n",
         "notime.mot": "inDegrees=yes\nendheader\nframe\tknee_angle_r\n0 0\n",
-        "units.mot": "endheader\ntime\tknee_angle_r\n0 0\n0.1 0\n",
         "rows.mot": "nRows=9\ninDegrees=no\nendheader\ntime\tknee_angle_r\n0 0\n0.1 0\n",
         "truncated.mot": "inDegrees=no\nendheader\ntime\tknee_angle_r\n0 0\n0.1\n",
         "nan.mot": "inDegrees=no\nendheader\ntime\tknee_angle_r\n0 0\n0.1 nan\n",
@@ -186,7 +189,6 @@ def test_mot_bad_files(tmp_path) -> None:
     messages = {
         "noend.mot": "endheader",
         "notime.mot": "'time'",
-        "units.mot": "inDegrees",
         "rows.mot": "nrows=9",
         "truncated.mot": "line 5",
         "nan.mot": "NaN",
@@ -200,6 +202,10 @@ def test_mot_bad_files(tmp_path) -> None:
         with pytest.raises(MotionFileError, match=messages[name]) as info:
             read_mot(path)
         assert name in str(info.value)
+    simm = tmp_path / "simm.mot"  # no inDegrees line: inferred, with a warning
+    simm.write_text("endheader\ntime\tknee_angle_r\n0 0\n0.1 90\n")
+    with pytest.warns(MotionFileWarning, match="no inDegrees"):
+        assert read_mot(simm).poses[1, DOF_NAMES.index("knee_angle_r")] == pytest.approx(np.pi / 2)
     good = tmp_path / "good.mot"
     _write_table(good, ["time", "knee_angle_r"], ok_rows, header="inDegrees=no")
     assert read_mot(good).n_frames == 4
@@ -244,5 +250,5 @@ def test_z_up_conversion_is_exact(random_model, random_reference: SkelReference,
     assert np.allclose(rotated.poses[:, 3:], clip.poses[:, 3:])
     path = write_skel_motion(clip, tmp_path / "zup.npz")
     assert read_skel_motion(path, z_up=True, model=random_model).allclose(rotated, atol=1e-12)
-    mot = write_mot(clip, tmp_path / "zup.mot")
+    mot = write_mot(clip, tmp_path / "zup.mot", model=random_model)
     assert read_mot(mot, z_up=True, model=random_model).allclose(rotated, atol=1e-9)
