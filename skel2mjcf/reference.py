@@ -485,7 +485,7 @@ class SkelReference:
         analytic Jacobians of joint orientations and positions. ``joint_transforms``: the
         ``G`` of :meth:`forward` for these poses, when already computed.
         """
-        poses = _as_batch("poses", poses, NUM_DOFS, None)
+        poses = finite_batch("poses", poses, NUM_DOFS)
         state = self.shape_state(self._betas(betas, poses.shape[0]))
         glob = joint_transforms
         if glob is None:

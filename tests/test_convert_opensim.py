@@ -13,7 +13,7 @@ from skel2mjcf.model_source import load_model
 from skel2mjcf.reference import SkelReference
 from skel2mjcf.skeleton import DOF_NAMES
 
-pytest.importorskip("opensim", reason="OpenSim conversion needs the optional 'opensim' package")
+pytest.importorskip("opensim", reason="opensim is not installed (pip install skel2mjcf[opensim])")
 
 from osim_fixture import TRANSLATIONS, opensim_coordinates, write_skel_legs_osim
 

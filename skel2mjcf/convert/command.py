@@ -21,6 +21,7 @@ from skel2mjcf.convert.postprocess import DEFAULT_CUTOFF_HZ
 from skel2mjcf.model import GENDERS, ModelFileError
 from skel2mjcf.motion.clip import MotionFileError
 from skel2mjcf.motion.skel_pickle import write_skel_motion
+from skel2mjcf.validation import InputError
 
 EXIT_BAD_INPUT = 2
 
@@ -70,16 +71,16 @@ def options_from_args(args: argparse.Namespace, *, body: bool = True) -> Convers
     ``body=False`` leaves ``--betas`` to the caller (``track`` reads one row per clip).
     """
     if args.osim is not None and not Path(args.osim).is_file():
-        raise ValueError(f"--osim {args.osim}: no such file")
+        raise InputError(f"--osim {args.osim}: no such file")
     if args.lowpass < 0:
-        raise ValueError(f"--lowpass must be >= 0, got {args.lowpass}")
+        raise InputError(f"--lowpass must be >= 0, got {args.lowpass}")
     if args.fit_betas and args.osim is None:
-        raise ValueError("--fit-betas needs --osim")
+        raise InputError("--fit-betas needs --osim")
     betas = None
     if body and getattr(args, "betas", None):
         rows = load_betas(args.betas)
         if len(rows) != 1:
-            raise ValueError(f"{args.betas}: give one row of β, found {len(rows)}")
+            raise InputError(f"{args.betas}: give one row of β, found {len(rows)}")
         betas = tuple(float(b) for b in rows[0])
     return ConversionOptions(
         osim=args.osim, betas=betas, gender=getattr(args, "gender", None),
