@@ -2,11 +2,12 @@
 
 Run:  OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 python benchmarks/tracking_mpc.py \\
           [CLIP] [--duration S] [--samples N] [--horizon S] [--noise RAD] [--replan K] \\
-          [--threads T] [--modes greedy,consistent,residual,mpc,rollout]
+          [--threads T] [--modes greedy,placement,consistent,residual,mpc,rollout]
 
 Modes (each on the same clip and body, one after the other):
 
 - ``greedy``: the inverse-dynamics controller without residual;
+- ``placement``: the same with foot-placement balance feedback (``PlacementGains()``);
 - ``consistent``: the same on the residual-reduced reference (``consistent=True``);
 - ``residual``: the residual assist; ``residual-consistent``: on the residual-reduced
   reference;
@@ -38,10 +39,11 @@ from skel2mjcf.model_source import load_model
 from skel2mjcf.motion import read_motion
 from skel2mjcf.tracking import track, tracking_report
 from skel2mjcf.tracking.mpc import PlannerSettings
+from skel2mjcf.tracking.placement import PlacementGains
 from skel2mjcf.tracking.servo import servo_model
 from skel2mjcf.tracking.tracker import scene_model, scene_spec
 
-MODES = ("greedy", "consistent", "residual", "residual-consistent", "mpc", "rollout")
+MODES = ("greedy", "placement", "consistent", "residual", "residual-consistent", "mpc", "rollout")
 
 
 def rollout_rate(built, settings: PlannerSettings) -> float:
@@ -89,6 +91,7 @@ def main() -> None:
           f"MuJoCo {mujoco.__version__}; clip {clip.source}, {clip.duration:.2f} s")  # fmt: skip
     runs = {
         "greedy": {"residual": False},
+        "placement": {"residual": False, "placement": PlacementGains()},
         "consistent": {"residual": False, "consistent": True},
         "residual": {"residual": True},
         "residual-consistent": {"residual": True, "consistent": True},

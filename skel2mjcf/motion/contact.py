@@ -44,7 +44,7 @@ def skin_positions(reference: SkelReference, clip: MotionClip) -> np.ndarray:
     return out.skin_verts
 
 
-def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
+def true_runs(mask: np.ndarray) -> list[tuple[int, int]]:
     """``[start, stop)`` of each run of True in a 1-D boolean array."""
     edges = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
     return list(zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1), strict=True))
@@ -80,7 +80,7 @@ def _step_skating(heights: np.ndarray, planar: np.ndarray, touch_height: float) 
     worst = 0.0
     touching = heights < touch_height  # (T, V)
     for v in np.flatnonzero(touching.any(axis=0)):
-        for start, stop in _runs(touching[:, v]):
+        for start, stop in true_runs(touching[:, v]):
             drift = np.linalg.norm(planar[start:stop, v] - planar[start, v], axis=-1)
             worst = max(worst, float(drift.max()))
     return worst
@@ -100,7 +100,7 @@ def contact_report(
     for side, ids in foot_vertices(model).items():
         heights = verts[:, ids, 1] - floor
         planar = verts[:, ids][:, :, [0, 2]]
-        for start, stop in _runs(heights.min(axis=1) < contact_height):
+        for start, stop in true_runs(heights.min(axis=1) < contact_height):
             skating = _step_skating(heights[start:stop], planar[start:stop], touch_height)
             steps.append(Step(side, int(start), int(stop), skating))
     steps.sort(key=lambda step: step.start)

@@ -110,33 +110,51 @@ def lateral_shift(
     return scipy.sparse.linalg.spsolve((lhs.T @ lhs).tocsc(), lhs.T @ rhs)
 
 
+class LegSolver:
+    """Damped least-squares inverse kinematics of one leg (hip, knee, ankle, subtalar:
+    :data:`LEG_DOFS`, within the joint ranges) that brings its calcaneus body to a world
+    pose, the root and every other joint held."""
+
+    def __init__(self, model: mujoco.MjModel, mapping, side: str) -> None:
+        dofs = [DOF_NAMES.index(f"{name}_{side}") for name in LEG_DOFS]
+        self.model = model
+        self.adr = mapping.hinge_adr[dofs]
+        self.vel = np.array([model.joint(DOF_NAMES[k]).dofadr[0] for k in dofs])
+        self.low, self.high = (DOF_RANGES[dofs] * mapping.hinge_scale[dofs, None]).T
+        self.body = model.body(f"calcn_{side}").id
+        self.data = mujoco.MjData(model)
+        self._jacp, self._jacr = np.zeros((3, model.nv)), np.zeros((3, model.nv))
+        self._error = np.zeros(6)
+
+    def solve(
+        self, qpos: np.ndarray, position: np.ndarray, quat: np.ndarray, iterations: int
+    ) -> np.ndarray:
+        """``qpos`` (nq,) with this leg's hinges moved, in ``iterations`` Gauss-Newton steps,
+        toward the calcaneus at world ``position`` (3,) m with orientation ``quat`` (4,)."""
+        model, data, error = self.model, self.data, self._error
+        data.qpos[:] = qpos
+        for _ in range(iterations):
+            mujoco.mj_kinematics(model, data)
+            mujoco.mj_comPos(model, data)
+            error[:3] = position - data.xpos[self.body]
+            mujoco.mju_subQuat(error[3:], quat, data.xquat[self.body])
+            error[3:] = data.xmat[self.body].reshape(3, 3) @ error[3:]  # local -> world
+            mujoco.mj_jacBody(model, data, self._jacp, self._jacr, self.body)
+            jac = np.vstack([self._jacp[:, self.vel], self._jacr[:, self.vel]])
+            step = np.linalg.solve(jac.T @ jac + IK_DAMPING * np.eye(self.vel.size), jac.T @ error)
+            data.qpos[self.adr] = np.clip(data.qpos[self.adr] + step, self.low, self.high)
+        return data.qpos.copy()
+
+
 def keep_feet(model: mujoco.MjModel, mapping, qpos: np.ndarray, targets: np.ndarray) -> np.ndarray:
     """``qpos`` (T, nq) with the leg hinges changed so that each calcaneus body has the pose
-    it has in ``targets`` (T, nq) (damped least squares on the 6-D pose error, within the
-    joint ranges)."""
+    it has in ``targets`` (T, nq) (:class:`LegSolver`, :data:`IK_ITERATIONS` steps)."""
     out = np.array(qpos)
-    data, goal = mujoco.MjData(model), mujoco.MjData(model)
-    jacp, jacr = np.zeros((3, model.nv)), np.zeros((3, model.nv))
-    error = np.zeros(6)
+    goal = mujoco.MjData(model)
     for side in ("r", "l"):
-        dofs = [DOF_NAMES.index(f"{name}_{side}") for name in LEG_DOFS]
-        adr = mapping.hinge_adr[dofs]
-        vel = np.array([model.joint(DOF_NAMES[k]).dofadr[0] for k in dofs])
-        low, high = (DOF_RANGES[dofs] * mapping.hinge_scale[dofs, None]).T
-        body = model.body(f"calcn_{side}").id
+        leg = LegSolver(model, mapping, side)
         for i in range(len(out)):
             goal.qpos[:] = targets[i]
             mujoco.mj_kinematics(model, goal)
-            data.qpos[:] = out[i]
-            for _ in range(IK_ITERATIONS):
-                mujoco.mj_kinematics(model, data)
-                mujoco.mj_comPos(model, data)
-                error[:3] = goal.xpos[body] - data.xpos[body]
-                mujoco.mju_subQuat(error[3:], goal.xquat[body], data.xquat[body])
-                error[3:] = data.xmat[body].reshape(3, 3) @ error[3:]  # local -> world
-                mujoco.mj_jacBody(model, data, jacp, jacr, body)
-                jac = np.vstack([jacp[:, vel], jacr[:, vel]])
-                step = np.linalg.solve(jac.T @ jac + IK_DAMPING * np.eye(len(vel)), jac.T @ error)
-                data.qpos[adr] = np.clip(data.qpos[adr] + step, low, high)
-            out[i] = data.qpos
+            out[i] = leg.solve(out[i], goal.xpos[leg.body], goal.xquat[leg.body], IK_ITERATIONS)
     return out

@@ -33,6 +33,7 @@ from skel2mjcf.model_source import load_model
 from skel2mjcf.motion import MotionFileError, read_motion
 from skel2mjcf.tracking.controller import Gains
 from skel2mjcf.tracking.mpc import PlannerSettings
+from skel2mjcf.tracking.placement import PlacementGains
 
 DEMO_CLIP = demo_walk_path()
 MODES = {True: "residual", False: "no_residual"}
@@ -59,6 +60,7 @@ class Job:
     video: bool
     planner: PlannerSettings | None = None
     consistent: bool = False
+    placement: bool = False
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -101,6 +103,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--consistent", action="store_true",
         help="first move the followed root so that the clip's own residual falls (RRA-like)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--foot-placement", action="store_true",
+        help="balance feedback without residual: aim the swing foot by the centre of mass "
+        "error and keep the stance leg on the planted foot (greedy controller only)",
     )  # fmt: skip
     parser.add_argument(
         "--planner", choices=("greedy", "sampling"), default="greedy",
@@ -157,6 +164,10 @@ def make_jobs(args: argparse.Namespace) -> list[Job]:
         except ValueError as exc:
             raise InputError(str(exc)) from exc
         args.residual = False
+    residual_only = args.residual or (args.residual is None and not args.demo)
+    if args.foot_placement and (residual_only or planner is not None):
+        raise InputError("--foot-placement feeds the greedy controller without residual: "
+                         "add --no-residual and leave --planner greedy")  # fmt: skip
     modes = [args.residual] if args.residual is not None else (
         [True, False] if args.demo else [True]
     )  # fmt: skip
@@ -164,7 +175,8 @@ def make_jobs(args: argparse.Namespace) -> list[Job]:
         Job(clip, beta, args.gender, args.model_dir, mode,
             str(Path(args.out) / Path(clip).stem / MODES[mode]), args.duration, args.strength,
             args.omega, args.toe_contact, args.balance, args.root_smoothing,
-            args.plot or args.demo, args.video, planner, args.consistent)
+            args.plot or args.demo, args.video, planner, args.consistent,
+            args.foot_placement and not mode)
         for clip, beta in zip(clips, betas, strict=True) for mode in modes
     ]  # fmt: skip
 
@@ -194,7 +206,9 @@ def run_job(job: Job) -> tuple[Job, dict]:
     result = track(clip, built, residual=job.residual, gains=Gains(omega=job.omega),
                    duration=job.duration, toe_contact=job.toe_contact, balance=job.balance,
                    root_smoothing=job.root_smoothing, planner=job.planner,
-                   consistent=job.consistent, progress=_print_now)  # fmt: skip
+                   consistent=job.consistent,
+                   placement=PlacementGains() if job.placement else None,
+                   progress=_print_now)  # fmt: skip
     report = tracking_report(result)
     report["gender"] = gender
     report["betas"] = [float(b) for b in betas]

@@ -208,11 +208,16 @@ class TrackingController:
         self._error = np.zeros(model.nv)
         self._mass_matrix = np.zeros((model.nv, model.nv))
 
-    def desired_acceleration(self, data: mujoco.MjData, step: int) -> np.ndarray:
-        """``a_ref + kp·(q_ref ⊖ q) + kd·(v_ref - v)`` (nv,)."""
+    def desired_acceleration(
+        self, data: mujoco.MjData, step: int, target: tuple[np.ndarray, np.ndarray] | None = None
+    ) -> np.ndarray:
+        """``a_ref + kp·(q_ref ⊖ q) + kd·(v_ref - v)`` (nv,); ``target`` (qpos (nq,),
+        qvel (nv,)) replaces the reference state of ``step`` (e.g. moved by
+        :class:`~skel2mjcf.tracking.placement.FootPlacement`)."""
         ref = self.reference
-        mujoco.mj_differentiatePos(self.model, self._error, 1.0, data.qpos, ref.qpos[step])
-        return ref.qacc[step] + self.kp * self._error + self.kd * (ref.qvel[step] - data.qvel)
+        qpos, qvel = (ref.qpos[step], ref.qvel[step]) if target is None else target
+        mujoco.mj_differentiatePos(self.model, self._error, 1.0, data.qpos, qpos)
+        return ref.qacc[step] + self.kp * self._error + self.kd * (qvel - data.qvel)
 
     def inverse_dynamics(
         self, data: mujoco.MjData, acc: np.ndarray
@@ -381,10 +386,14 @@ class TrackingController:
             fixed |= out
         return free[:nx], weights
 
-    def __call__(self, data: mujoco.MjData, step: int) -> Command:
+    def __call__(
+        self, data: mujoco.MjData, step: int, target: tuple[np.ndarray, np.ndarray] | None = None
+    ) -> Command:
         """The command at reference step ``step`` for the state in ``data`` (after
-        ``mj_step1``: kinematics and contacts of the current state are computed)."""
-        acc = self.desired_acceleration(data, step)
+        ``mj_step1``: kinematics and contacts of the current state are computed), tracking
+        ``target`` instead of the reference state if given (see
+        :meth:`desired_acceleration`)."""
+        acc = self.desired_acceleration(data, step, target)
         force, slope = self.inverse_dynamics(data, acc)
         root = self.layout.root_dofs
         if self.residual:

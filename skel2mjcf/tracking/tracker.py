@@ -25,6 +25,7 @@ from skel2mjcf.tracking.consistency import PASSES, root_correction
 from skel2mjcf.tracking.controller import CONTACT_HEIGHT, Gains, TrackingController
 from skel2mjcf.tracking.layout import ModelLayout
 from skel2mjcf.tracking.mpc import PlannerSettings, PredictiveSampler, nominal_controls
+from skel2mjcf.tracking.placement import FootPlacement, PlacementGains
 from skel2mjcf.tracking.reference import ReferenceMotion, reference_motion
 from skel2mjcf.tracking.servo import servo_model
 
@@ -272,6 +273,7 @@ def track(
     balance: bool | None = None,
     planner: PlannerSettings | None = None,
     consistent: bool = False,
+    placement: PlacementGains | None = None,
     progress: Callable[[str], None] | None = None,
 ) -> TrackingResult:
     """Track ``clip`` with ``built`` (a :class:`skel2mjcf.mjcf.BuiltModel`, free root,
@@ -283,13 +285,17 @@ def track(
     :func:`~skel2mjcf.tracking.reference.reference_motion`). ``planner`` replaces the greedy
     inverse-dynamics controller by predictive sampling over servo rollouts (:mod:`.mpc`;
     no residual). ``consistent`` first changes the followed root path so that the
-    reference's own residual falls (:mod:`.consistency`). ``progress`` gets one line per
+    reference's own residual falls (:mod:`.consistency`). ``placement`` adds the
+    greedy controller's online balance feedback by foot placement (:mod:`.placement`).
+    ``progress`` gets one line per
     simulated second.
 
     A run stops at a fall, or when the simulation diverges (non-finite or runaway state,
     :func:`_diverged`): ``diverged`` is then set and its metrics are not to be used."""
     if planner is not None and residual:
         raise ValueError("the planner tracks without residual: pass residual=False")
+    if planner is not None and placement is not None:
+        raise ValueError("foot placement feeds the greedy controller: pass planner=None")
     start = time.perf_counter()
     model, floor = scene_model(built, toe_contact)
     layout = ModelLayout.from_model(model, built.mapping)
@@ -313,6 +319,8 @@ def track(
         clip_residual = reference_residual(model, controller, REFERENCE_STRIDE)
     planned = None
     plant = model
+    feedback = None if placement is None else FootPlacement(model, built.mapping, reference,
+                                                             placement)  # fmt: skip
     if planner is not None:
         planned = _Planned(built, model, layout, reference, controller, toe_contact, planner)
         plant = planned.servo.model
@@ -350,7 +358,7 @@ def track(
         if planned is not None:
             rows["torque"][i] = planned(data, i)
         else:
-            command = controller(data, i)
+            command = controller(data, i, None if feedback is None else feedback(data, i))
             data.ctrl[:] = command.ctrl
             data.qfrc_applied[layout.root_dofs] = command.residual if residual else 0.0
             rows["residual"][i] = command.residual
