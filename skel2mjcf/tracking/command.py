@@ -19,7 +19,7 @@ import json
 import os
 import sys
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
 
@@ -28,9 +28,11 @@ import numpy as np
 from skel2mjcf.betas_io import BetasError, load_betas
 from skel2mjcf.bundled import demo_walk_path
 from skel2mjcf.cli_args import add_model_dir_argument
+from skel2mjcf.convert.command import add_conversion_arguments, options_from_args
+from skel2mjcf.convert.pipeline import ConversionOptions, load_clip_for_tracking
 from skel2mjcf.model import GENDERS, ModelFileError
 from skel2mjcf.model_source import load_model
-from skel2mjcf.motion import MotionFileError, read_motion
+from skel2mjcf.motion import MotionFileError
 from skel2mjcf.tracking.controller import Gains
 from skel2mjcf.tracking.mpc import PlannerSettings
 from skel2mjcf.tracking.placement import PlacementGains
@@ -61,6 +63,7 @@ class Job:
     planner: PlannerSettings | None = None
     consistent: bool = False
     placement: bool = False
+    conversion: ConversionOptions = field(default_factory=ConversionOptions)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -117,6 +120,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help=f"MPC rollouts per replan ({PlannerSettings.samples})")  # fmt: skip
     parser.add_argument("--horizon", type=float, default=PlannerSettings.horizon,
                         help=f"MPC horizon in s ({PlannerSettings.horizon:g})")  # fmt: skip
+    add_conversion_arguments(parser, body=False)
 
 
 class InputError(ValueError):
@@ -155,6 +159,10 @@ def make_jobs(args: argparse.Namespace) -> list[Job]:
     if args.model_dir is not None and not Path(args.model_dir).is_dir():
         raise InputError(f"--model-dir {args.model_dir}: no such folder")
     betas = _betas(args.betas, len(clips))
+    try:
+        conversion = options_from_args(args, body=False)
+    except ValueError as exc:
+        raise InputError(str(exc)) from exc
     planner = None
     if args.planner == "sampling":
         if args.residual:
@@ -176,18 +184,19 @@ def make_jobs(args: argparse.Namespace) -> list[Job]:
             str(Path(args.out) / Path(clip).stem / MODES[mode]), args.duration, args.strength,
             args.omega, args.toe_contact, args.balance, args.root_smoothing,
             args.plot or args.demo, args.video, planner, args.consistent,
-            args.foot_placement and not mode)
+            args.foot_placement and not mode, conversion)
         for clip, beta in zip(clips, betas, strict=True) for mode in modes
     ]  # fmt: skip
 
 
 @lru_cache(maxsize=4)
 def _built(betas: tuple[float, ...], gender: str, model_dir: str | None,
-           strength: float | None, visuals: bool):  # fmt: skip
+           strength: float | None, visuals: bool, mass: float | None = None):  # fmt: skip
     from skel2mjcf.mjcf import build
 
     model = load_model(model_dir, gender)
-    return build(np.array(betas), model=model, strength=strength, skin=visuals, bones=visuals)
+    return build(np.array(betas), model=model, strength=strength, skin=visuals, bones=visuals,
+                 mass=mass)  # fmt: skip
 
 
 def _print_now(line: str) -> None:
@@ -199,10 +208,10 @@ def run_job(job: Job) -> tuple[Job, dict]:
     from skel2mjcf.tracking.metrics import tracking_report, write_grf_csv
     from skel2mjcf.tracking.tracker import scene_model, track
 
-    clip = read_motion(job.clip_path)
+    clip, mass = load_clip_for_tracking(job.clip_path, job.conversion)
     gender = job.gender or clip.gender or "male"
     betas = job.betas if job.betas is not None else tuple(clip.subject_betas)
-    built = _built(betas, gender, job.model_dir, job.strength, job.video)
+    built = _built(betas, gender, job.model_dir, job.strength, job.video, mass)
     result = track(clip, built, residual=job.residual, gains=Gains(omega=job.omega),
                    duration=job.duration, toe_contact=job.toe_contact, balance=job.balance,
                    root_smoothing=job.root_smoothing, planner=job.planner,
@@ -212,6 +221,7 @@ def run_job(job: Job) -> tuple[Job, dict]:
     report = tracking_report(result)
     report["gender"] = gender
     report["betas"] = [float(b) for b in betas]
+    report["subject_mass_kg"] = mass
     out = Path(job.out_dir)
     out.mkdir(parents=True, exist_ok=True)
     write_grf_csv(result, out / "grf.csv")
