@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 from collections.abc import Sequence
 
@@ -59,14 +60,45 @@ def _main_parser() -> argparse.ArgumentParser:
 def _write_synthetic(directory: str) -> int:
     from skel2mjcf.synthetic import write_synthetic_files
 
-    for path in write_synthetic_files(directory):
+    try:
+        written = write_synthetic_files(directory)
+    except OSError as exc:
+        print(f"skel2mjcf: error: --write-synthetic {directory}: {exc}", file=sys.stderr)
+        return 2
+    for path in written:
         print(f"wrote {path}")
     return 0
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``skel2mjcf`` console script; returns the exit status."""
-    argv = list(sys.argv[1:] if argv is None else argv)
+    """Entry point of the ``skel2mjcf`` console script; returns the exit status.
+
+    SIGINT / SIGTERM stop any running batch (no worker is left) and end the command with one
+    line and status 130 / 143; a closed stdout (``| head``) ends it quietly with status 141.
+    """
+    from skel2mjcf.batch import Interrupted, handle_interrupts, report_interrupt
+
+    try:
+        with handle_interrupts():
+            return _dispatch(list(sys.argv[1:] if argv is None else argv))
+    except Interrupted as exc:
+        return report_interrupt(exc, "skel2mjcf")
+    except BrokenPipeError:
+        _silence_stdout()
+        return EXIT_BROKEN_PIPE
+
+
+EXIT_BROKEN_PIPE = 128 + 13  # as if killed by SIGPIPE, the shell convention
+
+
+def _silence_stdout() -> None:
+    """Point stdout at /dev/null so that flushing at exit cannot raise again."""
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, sys.stdout.fileno())
+    os.close(devnull)
+
+
+def _dispatch(argv: list[str]) -> int:
     if argv and argv[0] in SUBCOMMANDS:
         module_name, text = SUBCOMMANDS[argv[0]]
         module = importlib.import_module(module_name)

@@ -15,3 +15,48 @@ def add_model_dir_argument(parser: argparse.ArgumentParser) -> None:
         help=f"folder with skel_<gender>.pkl (default: ${MODEL_DIR_ENV}, else the synthetic "
         "stand-in)",
     )
+
+
+def add_batch_arguments(parser: argparse.ArgumentParser, jobs_default: int | None) -> None:
+    """The options of commands that run a batch of items (:mod:`skel2mjcf.batch`)."""
+    from skel2mjcf.batch import EXECUTORS, RAY_ADDRESS_ENV
+
+    group = parser.add_argument_group("batch")
+    group.add_argument(
+        "--jobs", type=int, default=jobs_default, metavar="N",
+        help="parallel worker processes, one core and one BLAS thread each "
+        f"(default: {jobs_default or 'one per core, at most one per item'})",
+    )  # fmt: skip
+    group.add_argument(
+        "--executor", choices=EXECUTORS, default="local",
+        help="local: a process pool on this machine; ray: one Ray task per item "
+        "(pip install 'skel2mjcf[cluster]')",
+    )  # fmt: skip
+    group.add_argument(
+        "--ray-address", metavar="ADDR",
+        help=f"Ray cluster to run on (default: ${RAY_ADDRESS_ENV}, else a local Ray instance)",
+    )  # fmt: skip
+    group.add_argument(
+        "--resume", action="store_true",
+        help="skip items whose output folder is complete; redo the others",
+    )  # fmt: skip
+    group.add_argument(
+        "--retries", type=int, default=1, metavar="N",
+        help="run an item that raised again up to N times (1)",
+    )  # fmt: skip
+    group.add_argument("--force", action="store_true", help="replace existing output folders")
+
+
+def check_batch_arguments(args: argparse.Namespace) -> str | None:
+    """The one-line problem with the batch options of ``args``, or None."""
+    from skel2mjcf.extras import missing
+
+    if args.jobs is not None and args.jobs < 1:
+        return f"--jobs must be at least 1, got {args.jobs}"
+    if args.retries < 0:
+        return f"--retries must be >= 0, got {args.retries}"
+    if args.resume and args.force:
+        return "--resume keeps complete folders and --force replaces them: give one"
+    if args.executor == "ray":
+        return missing("cluster")
+    return None

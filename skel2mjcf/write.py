@@ -7,10 +7,12 @@ Layout of ``<out_dir>/<name>/``::
     assets/       one .obj file per mesh
     README.md     what the model is, where it came from, its segment masses
     model.json    β, gender, source model file, density, mass, height, mass table, report
+    .skel2mjcf-complete.json   the completeness marker, written last
 
 The folder is written into a temporary sibling directory, loaded back with MuJoCo as a
-check, and only then moved into place with ``os.replace``: a failure never leaves a
-half-written folder behind, and an existing folder is replaced only with ``force=True``.
+check, and only then moved into place (:func:`skel2mjcf.outputs.atomic_folder`): a failure
+never leaves a half-written folder behind, and an existing folder is replaced only with
+``force=True``.
 """
 
 from __future__ import annotations
@@ -19,8 +21,6 @@ import dataclasses
 import json
 import os
 import re
-import shutil
-import tempfile
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -32,25 +32,15 @@ import trimesh
 
 from skel2mjcf.mjcf.inertia import format_mass_fraction_table, mass_fractions_from_masses
 from skel2mjcf.mjcf.scene import scene_xml
+from skel2mjcf.outputs import FolderExistsError, atomic_folder, check_name
 from skel2mjcf.skeleton import JOINT_NAMES
 
 ASSETS_DIR = "assets"
 OBJ_DIGITS = 12  # decimals of the mesh vertex coordinates (m): 1e-12 m
-_NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
 
 
-class ModelFolderExistsError(FileExistsError):
-    """The target folder exists and ``force`` was not given."""
-
-
-def check_name(name: str) -> str:
-    """Return ``name`` if it is a safe folder/file stem, else raise ValueError."""
-    if not _NAME_RE.match(name) or name in (".", ".."):
-        raise ValueError(
-            f"model name {name!r} must start with a letter or digit and contain only "
-            "letters, digits, '_', '-' and '.'"
-        )
-    return name
+#: Raised when the target folder exists and ``force`` was not given.
+ModelFolderExistsError = FolderExistsError
 
 
 def _mesh_filename(mesh_name: str, used: set[str]) -> str:
@@ -249,9 +239,11 @@ def _readme(name: str, meta: Mapping[str, Any], report_text: str | None) -> str:
         f"- `{ASSETS_DIR}/`: meshes.",
         "- `model.json`: the parameters and numbers of this README, machine-readable.",
         "",
+        "From this folder:",
+        "",
         "```python",
         "import mujoco",
-        f'model = mujoco.MjModel.from_xml_path("{name}/scene.xml")',
+        'model = mujoco.MjModel.from_xml_path("scene.xml")',
         "data = mujoco.MjData(model)",
         'mujoco.mj_resetDataKeyframe(model, data, model.key("stand").id)',
         "```",
@@ -268,23 +260,6 @@ def _readme(name: str, meta: Mapping[str, Any], report_text: str | None) -> str:
     if report_text:
         lines += ["", "## Match against the numpy reference", "", "```", report_text, "```"]
     return "\n".join(lines) + "\n"
-
-
-def _swap_into_place(tmp: Path, target: Path, force: bool) -> None:
-    if not target.exists():
-        os.replace(tmp, target)
-        return
-    if not force:
-        raise ModelFolderExistsError(f"{target} already exists (use force=True / --force)")
-    backup = Path(tempfile.mkdtemp(prefix=f".{target.name}.old-", dir=target.parent))
-    os.replace(target, backup / target.name)
-    try:
-        os.replace(tmp, target)
-    except BaseException:
-        os.replace(backup / target.name, target)
-        raise
-    finally:
-        shutil.rmtree(backup, ignore_errors=True)
 
 
 def write_model_folder(
@@ -325,11 +300,7 @@ def write_model(
     defaulting to the spec's model name); see :func:`write_model_folder`."""
     target = Path(directory)
     name = check_name(name or built.spec.modelname)
-    if target.exists() and not force:
-        raise ModelFolderExistsError(f"{target} already exists (use force=True / --force)")
-    target.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.tmp-", dir=target.parent))
-    try:
+    with atomic_folder(target, force=force) as tmp:
         spec = built.spec.copy()
         spec.modelname = name
         externalize_meshes(spec, tmp / ASSETS_DIR)
@@ -346,10 +317,6 @@ def write_model(
             meta["report"] = report
         (tmp / "model.json").write_text(json.dumps(_jsonable(meta), indent=2) + "\n")
         (tmp / "README.md").write_text(_readme(name, meta, report_text))
-        _swap_into_place(tmp, target, force)
-    finally:
-        if tmp.exists():
-            shutil.rmtree(tmp, ignore_errors=True)
     return target
 
 

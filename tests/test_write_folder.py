@@ -8,6 +8,7 @@ import pytest
 
 from skel2mjcf import write as write_mod
 from skel2mjcf.mjcf import build
+from skel2mjcf.outputs import MARKER, is_complete
 from skel2mjcf.write import ModelFolderExistsError, check_name, write_model_folder
 
 
@@ -24,7 +25,8 @@ def folder(built, tmp_path_factory):
 
 def test_layout_and_mesh_files(folder):
     names = {p.name for p in folder.iterdir()}
-    assert names == {"subject.xml", "scene.xml", "assets", "README.md", "model.json"}
+    assert names == {"subject.xml", "scene.xml", "assets", "README.md", "model.json", MARKER}
+    assert is_complete(folder)
     meshes = sorted(p.name for p in (folder / "assets").iterdir())
     assert meshes and all(m.endswith(".obj") for m in meshes)
     xml = (folder / "subject.xml").read_text()
@@ -112,7 +114,7 @@ def test_failure_leaves_nothing_behind(built, tmp_path, monkeypatch):
 
 @pytest.mark.parametrize("bad", ["", "../x", "a/b", ".hidden", "sp ace"])
 def test_bad_names(bad):
-    with pytest.raises(ValueError, match="model name"):
+    with pytest.raises(ValueError, match="must start with a letter or digit"):
         check_name(bad)
 
 

@@ -1,13 +1,18 @@
 """``skel2mjcf track``: track SKEL motion clips with physics and write ``report.json``.
 
-For each clip (``.pkl``/``.npz`` SKEL motions or OpenSim ``.mot``) and each mode (with
+For each clip (``.pkl``/``.npz`` SKEL motions or OpenSim ``.mot``; given as files, folders,
+glob patterns or list files, :mod:`skel2mjcf.tracking.inputs`) and each mode (with
 residual root assistance, without, or both) the body of the clip's β (or ``--betas``) is
 built with motor actuators, put on a floor and driven to follow the clip
 (:func:`skel2mjcf.tracking.tracker.track`). Results go to ``OUT/<clip>/<mode>/report.json``
 (see :mod:`skel2mjcf.tracking.metrics`), with ``--plot`` a PNG of the errors over time,
-with ``--video`` an mp4 (or PNG frames). Clips run in a process pool (``--jobs``), one
-progress line per run. ``--demo`` tracks the bundled synthetic walk in both modes and
-plots them together.
+with ``--video`` an mp4 (or PNG frames). Each run's folder is written atomically
+(:func:`skel2mjcf.outputs.atomic_folder`); clips whose names collide get distinct folders.
+The runs go through :func:`skel2mjcf.batch.run_batch` (``--jobs``, ``--executor``,
+``--resume``, ``--retries``), one progress line per run, then the table of runs done,
+skipped, retried and failed. ``--demo`` tracks the bundled synthetic walk in both modes and
+plots them together. Optional packages (matplotlib, imageio-ffmpeg) are checked before any
+work starts.
 """
 
 from __future__ import annotations
@@ -16,20 +21,23 @@ import argparse
 import json
 import os
 import sys
-from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
 
+from skel2mjcf.batch import Outcome, exit_status, format_table, run_batch
 from skel2mjcf.betas_io import BetasError, load_betas
 from skel2mjcf.bundled import demo_walk_path
-from skel2mjcf.cli_args import add_model_dir_argument
-from skel2mjcf.model import GENDERS, ModelFileError
+from skel2mjcf.cli_args import add_batch_arguments, add_model_dir_argument, check_batch_arguments
+from skel2mjcf.extras import missing
+from skel2mjcf.model import GENDERS
 from skel2mjcf.model_source import load_model
-from skel2mjcf.motion import MotionFileError, read_motion
+from skel2mjcf.motion import read_motion
+from skel2mjcf.outputs import atomic_folder, is_complete, unique_names
 from skel2mjcf.tracking.controller import Gains
+from skel2mjcf.tracking.inputs import ClipListError, find_clips
 
 DEMO_CLIP = demo_walk_path()
 MODES = {True: "residual", False: "no_residual"}
@@ -41,6 +49,7 @@ class Job:
     """One tracking run: a clip, the body to build, the mode and where to write."""
 
     clip_path: str
+    name: str
     betas: tuple[float, ...] | None
     gender: str | None
     model_dir: str | None
@@ -54,11 +63,16 @@ class Job:
     root_smoothing: float
     plot: bool
     video: bool
+    force: bool
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the ``track`` options to ``parser``."""
-    parser.add_argument("clips", nargs="*", metavar="CLIP", help=".pkl, .npz or .mot motions")
+    parser.add_argument(
+        "clips", nargs="*", metavar="CLIP",
+        help=".pkl, .npz or .mot motions; folders (searched recursively), glob patterns "
+        "('data/**/*.mot') or list files (.txt, one path per line)",
+    )  # fmt: skip
     parser.add_argument("--betas", metavar="FILE", help="β of the body (default: the clip's)")
     parser.add_argument("--gender", choices=GENDERS, help="default: the clip's, else male")
     add_model_dir_argument(parser)
@@ -68,10 +82,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--demo runs both modes)",
     )  # fmt: skip
     parser.add_argument("--out", metavar="DIR", default="out/track", help="(out/track)")
-    parser.add_argument("--jobs", type=int, default=1, help="clips tracked in parallel")
     parser.add_argument("--demo", action="store_true", help="track the bundled synthetic walk")
-    parser.add_argument("--plot", action="store_true", help="write errors.png (matplotlib)")
-    parser.add_argument("--video", action="store_true", help="write an mp4 (needs OpenGL)")
+    parser.add_argument(
+        "--plot", action="store_true", help="write errors.png (the plot extra: matplotlib)"
+    )
+    parser.add_argument(
+        "--video", action="store_true",
+        help="write tracking.mp4 (needs OpenGL and the video extra: imageio-ffmpeg; without "
+        "it, PNG frames)",
+    )  # fmt: skip
     parser.add_argument("--duration", type=float, metavar="S", help="track only the first S s")
     parser.add_argument(
         "--strength", type=float, metavar="X", help="scale the motors' peak torques by X"
@@ -93,6 +112,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--root-smoothing", type=float, default=0.0, metavar="S",
         help="low-pass the followed root translation over S seconds (0: off)",
     )  # fmt: skip
+    add_batch_arguments(parser, jobs_default=1)
 
 
 class InputError(ValueError):
@@ -110,16 +130,35 @@ def _betas(path: str | None, n_clips: int) -> list[tuple[float, ...] | None]:
     return [tuple(row) for row in rows]
 
 
+def _optional_outputs(args: argparse.Namespace) -> bool:
+    """Check the optional packages before any work; returns whether to plot.
+
+    ``--plot`` without matplotlib is an input error; ``--demo`` (which plots by default)
+    then skips the plot with a note; ``--video`` without imageio-ffmpeg writes PNG frames.
+    """
+    plot = args.plot or args.demo
+    problem = missing("plot") if plot else None
+    if problem and args.plot:
+        raise InputError(f"--plot: {problem}")
+    if problem:
+        print(f"note: skipping the plot: {problem}")
+        plot = False
+    if args.video and missing("video"):
+        print(f"note: --video writes PNG frames, not an mp4: {missing('video')}")
+    return plot
+
+
 def make_jobs(args: argparse.Namespace) -> list[Job]:
     """Check the inputs and list the runs; raises :class:`InputError` on bad input."""
-    clips = [str(DEMO_CLIP)] if args.demo else list(args.clips)
+    try:
+        clips = [DEMO_CLIP] if args.demo else find_clips(args.clips)
+    except ClipListError as exc:
+        raise InputError(str(exc)) from None
     if not clips:
         raise InputError("give at least one CLIP, or --demo")
-    for clip in clips:
-        if not Path(clip).is_file():
-            raise InputError(f"{clip}: no such motion file")
-    if args.jobs < 1:
-        raise InputError(f"--jobs must be >= 1, got {args.jobs}")
+    problem = check_batch_arguments(args)
+    if problem:
+        raise InputError(problem)
     if args.duration is not None and args.duration <= 0:
         raise InputError(f"--duration must be positive, got {args.duration}")
     if args.strength is not None and args.strength <= 0:
@@ -134,13 +173,23 @@ def make_jobs(args: argparse.Namespace) -> list[Job]:
     modes = [args.residual] if args.residual is not None else (
         [True, False] if args.demo else [True]
     )  # fmt: skip
-    return [
-        Job(clip, beta, args.gender, args.model_dir, mode,
-            str(Path(args.out) / Path(clip).stem / MODES[mode]), args.duration, args.strength,
+    plot = _optional_outputs(args)
+    jobs = [
+        Job(str(clip), name, beta, args.gender, args.model_dir, mode,
+            str(Path(args.out) / name / MODES[mode]), args.duration, args.strength,
             args.omega, args.toe_contact, args.balance, args.root_smoothing,
-            args.plot or args.demo, args.video)
-        for clip, beta in zip(clips, betas, strict=True) for mode in modes
+            plot, args.video, args.force)
+        for clip, name, beta in zip(clips, unique_names(clips), betas, strict=True)
+        for mode in modes
     ]  # fmt: skip
+    existing = [j.out_dir for j in jobs if Path(j.out_dir).exists()]
+    if args.resume:
+        existing = [d for d in existing if not is_complete(d)]
+        jobs = [replace(j, force=True) if j.out_dir in existing else j for j in jobs]
+    elif existing and not args.force:
+        shown = ", ".join(existing[:3]) + (" ..." if len(existing) > 3 else "")
+        raise InputError(f"{shown} already exist(s); use --force to replace or --resume")
+    return jobs
 
 
 @lru_cache(maxsize=4)
@@ -152,8 +201,8 @@ def _built(betas: tuple[float, ...], gender: str, model_dir: str | None,
     return build(np.array(betas), model=model, strength=strength, skin=visuals, bones=visuals)
 
 
-def run_job(job: Job) -> tuple[Job, dict]:
-    """Track one clip in one mode and write its outputs; returns the report."""
+def run_job(job: Job) -> dict:
+    """Track one clip in one mode and write its output folder; returns the report."""
     from skel2mjcf.tracking.metrics import tracking_report
     from skel2mjcf.tracking.tracker import scene_model, track
 
@@ -168,31 +217,35 @@ def run_job(job: Job) -> tuple[Job, dict]:
     report["gender"] = gender
     report["betas"] = [float(b) for b in betas]
     out = Path(job.out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    if job.plot:
-        from skel2mjcf.tracking.plot import plot_reports
+    with atomic_folder(out, force=job.force) as tmp:
+        if job.plot:
+            from skel2mjcf.tracking.plot import plot_reports
 
-        report["plot"] = str(plot_reports({MODES[job.residual]: report}, out / "errors.png"))
-    if job.video:
-        from skel2mjcf.render import RenderUnavailable
-        from skel2mjcf.tracking.video import write_video
+            plot_reports({MODES[job.residual]: report}, tmp / "errors.png")
+            report["plot"] = str(out / "errors.png")
+        if job.video:
+            from skel2mjcf.render import RenderUnavailable
+            from skel2mjcf.tracking.video import write_video
 
-        try:
-            model, _ = scene_model(built, job.toe_contact)
-            report["video"] = str(write_video(model, result.qpos, 1.0 / result.dt,
-                                              out / "tracking.mp4"))  # fmt: skip
-        except RenderUnavailable as exc:
-            report["video"] = f"not written: {exc}"
-    (out / "report.json").write_text(json.dumps(report, indent=1) + "\n")
-    return job, report
+            try:
+                model, _ = scene_model(built, job.toe_contact)
+                written = write_video(model, result.qpos, 1.0 / result.dt, tmp / "tracking.mp4")
+                report["video"] = str(out / written.relative_to(tmp))
+            except RenderUnavailable as exc:
+                report["video"] = f"not written: {exc}"
+        (tmp / "report.json").write_text(json.dumps(report, indent=1) + "\n")
+    return report
 
 
-def _progress(job: Job, report: dict) -> str:
+def _progress(job: Job, outcome: Outcome) -> str:
+    head = f"{job.name} [{MODES[job.residual]}]:"
+    if outcome.status == "failed":
+        return f"{head} FAILED ({outcome.error})"
+    report = outcome.value
     fell = f"FELL at {report['fall_time_s']:.2f} s" if report["fell"] else "no fall"
     line = (
-        f"{Path(job.clip_path).stem} [{MODES[job.residual]}]: {report['seconds_tracked']:.2f}"
-        f"/{report['clip_duration_s']:.2f} s tracked ({fell}), mean joint error "
-        f"{report['mean_joint_error_mm']:.1f} mm, residual force "
+        f"{head} {report['seconds_tracked']:.2f}/{report['clip_duration_s']:.2f} s tracked "
+        f"({fell}), mean joint error {report['mean_joint_error_mm']:.1f} mm, residual force "
         f"{report['residual_force_mean_pct_bw']:.1f}% BW mean, saturation "
         f"{report['saturation_pct']:.1f}%, {report['wall_time_per_motion_second']:.2f} s wall "
         f"per s -> {job.out_dir}/report.json"
@@ -203,32 +256,29 @@ def _progress(job: Job, report: dict) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run the ``track`` command; returns the exit status."""
+    """Run the ``track`` command; returns the exit status (0, 1 when some runs failed, 2).
+
+    Raises :class:`skel2mjcf.batch.Interrupted` on SIGINT/SIGTERM (the CLI reports it)."""
     try:
         jobs = make_jobs(args)
     except (InputError, BetasError) as exc:
         print(f"skel2mjcf track: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    reports: dict[str, dict] = {}
-
-    def collect(finished) -> None:
-        for job, report in finished:
-            print(_progress(job, report), flush=True)
-            reports[f"{Path(job.clip_path).stem} {MODES[job.residual]}"] = report
-
-    workers = min(args.jobs, len(jobs), os.cpu_count() or 1)
-    try:
-        if workers == 1:
-            collect(map(run_job, jobs))
-        else:
-            with ProcessPoolExecutor(max_workers=workers) as pool:
-                collect(pool.map(run_job, jobs))
-    except (MotionFileError, ModelFileError, ValueError) as exc:
-        print(f"skel2mjcf track: error: {exc}", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    if args.demo and len(reports) > 1:
+    outcomes = run_batch(
+        run_job, jobs, [f"{j.name} {MODES[j.residual]}" for j in jobs],
+        [Path(j.out_dir) for j in jobs],
+        describe=lambda outcome: _progress(jobs[outcome.index], outcome),
+        executor=args.executor, jobs=min(args.jobs, len(jobs), os.cpu_count() or 1),
+        retries=args.retries, resume=args.resume, ray_address=args.ray_address,
+    )  # fmt: skip
+    if len(outcomes) == 1 and outcomes[0].status == "done":
+        print(_progress(jobs[0], outcomes[0]))
+    else:
+        print(format_table(outcomes))
+    reports = {o.name: o.value for o in outcomes if o.status == "done"}
+    if args.demo and len(reports) > 1 and jobs[0].plot:
         from skel2mjcf.tracking.plot import plot_reports
 
         path = plot_reports(reports, Path(args.out) / DEMO_CLIP.stem / "errors.png")
         print(f"wrote {path}")
-    return 0
+    return exit_status(outcomes)

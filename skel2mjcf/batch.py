@@ -1,0 +1,415 @@
+"""Run the items of a batch (models to generate, clips to track): the one worker pool.
+
+Both ``skel2mjcf --betas`` and ``skel2mjcf track`` hand their items to :func:`run_batch`,
+which runs ``work(item)`` for each of them
+
+- in this process (``executor="local"``, one job),
+- in a pool of ``jobs`` worker processes (``executor="local"``), or
+- as one Ray task per item with 1 CPU each (``executor="ray"``), on the cluster named by
+  ``ray_address`` / ``RAY_ADDRESS``, else on a local Ray instance it starts and stops.
+
+The rules every executor follows:
+
+- **One thread per worker.** BLAS and OpenMP are pinned to one thread in every worker
+  (:data:`THREAD_ENV` set before the worker imports numpy, and ``threadpoolctl`` inside it
+  when installed), so ``--jobs N`` uses N cores, not N times the BLAS threads.
+- **Resume.** With ``resume=True`` an item whose output folder is complete
+  (:func:`skel2mjcf.outputs.is_complete`) is skipped.
+- **Retries.** An item whose ``work`` raises is run again, up to ``retries`` more times;
+  then it is reported failed and the others go on.
+- **Interrupts.** :func:`handle_interrupts` turns SIGINT and SIGTERM into
+  :class:`Interrupted`. The runner then stops its workers (SIGTERM, then SIGKILL after
+  :data:`STOP_GRACE_S`), removes the temporary folders of unfinished items and re-raises,
+  so finished folders stay complete, unfinished ones are absent and no process is left.
+- **Progress.** One line per finished item with done/total and an ETA, then
+  :func:`format_table` of the items done, skipped, retried and failed.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import shutil
+import signal
+import sys
+import time
+import traceback
+from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from skel2mjcf.extras import missing
+from skel2mjcf.outputs import is_complete
+
+EXECUTORS = ("local", "ray")
+RAY_ADDRESS_ENV = "RAY_ADDRESS"
+STOP_GRACE_S = 5.0  # how long stopped workers get to clean up before SIGKILL
+#: The environment that pins BLAS / OpenMP to one thread, set before numpy loads.
+THREAD_ENV = {
+    name: "1"
+    for name in (
+        "OMP_NUM_THREADS",
+        "OPENBLAS_NUM_THREADS",
+        "MKL_NUM_THREADS",
+        "BLIS_NUM_THREADS",
+        "VECLIB_MAXIMUM_THREADS",
+        "NUMEXPR_NUM_THREADS",
+    )
+}
+
+
+class Interrupted(BaseException):
+    """SIGINT or SIGTERM arrived; ``exit_status`` is 128 + the signal number."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+    @property
+    def exit_status(self) -> int:
+        return 128 + self.signum
+
+
+class MissingExecutor(RuntimeError):
+    """``--executor ray`` without Ray installed."""
+
+
+def _raise_interrupted(signum: int, _frame: Any) -> None:
+    raise Interrupted(signum)
+
+
+@contextmanager
+def handle_interrupts() -> Iterator[None]:
+    """Within the block, SIGINT and SIGTERM raise :class:`Interrupted` (main thread only)."""
+    previous = {s: signal.signal(s, _raise_interrupted) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+
+
+@dataclass
+class Outcome:
+    """What became of one item: ``value`` is ``work``'s result when it succeeded."""
+
+    index: int
+    name: str
+    status: str = "pending"  # done | skipped | failed
+    attempts: int = 0
+    value: Any = None
+    error: str | None = None
+    seconds: float = 0.0
+
+    @property
+    def retried(self) -> bool:
+        return self.attempts > 1
+
+
+def pin_threads() -> None:
+    """Pin BLAS / OpenMP of this process to one thread (env for libraries not yet loaded,
+    ``threadpoolctl`` for those already loaded, when it is installed)."""
+    os.environ.update(THREAD_ENV)
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:
+        return
+    threadpool_limits(1)
+
+
+# --- worker side -------------------------------------------------------------------------
+
+_IN_WORK = False
+
+
+def _worker_sigterm(signum: int, _frame: Any) -> None:
+    if _IN_WORK:  # unwind through the item's cleanup (temporary folders), then exit
+        raise Interrupted(signum)
+    os._exit(128 + signum)
+
+
+def _init_worker() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C reaches the parent, which stops us
+    signal.signal(signal.SIGTERM, _worker_sigterm)
+    pin_threads()
+
+
+def _attempt(work: Callable[[Any], Any], item: Any) -> tuple[bool, Any, float]:
+    """Run ``work(item)``: (True, result, s) or (False, 'Type: message', s)."""
+    global _IN_WORK
+    start = time.perf_counter()
+    _IN_WORK = True
+    try:
+        return True, work(item), time.perf_counter() - start
+    except Interrupted:
+        os._exit(143)
+    except Exception as exc:
+        detail = f"{type(exc).__name__}: {exc}"
+        if os.environ.get("SKEL2MJCF_TRACEBACK"):
+            detail += "\n" + traceback.format_exc()
+        return False, detail, time.perf_counter() - start
+    finally:
+        _IN_WORK = False
+
+
+def _ray_attempt(work: Callable[[Any], Any], item: Any) -> tuple[bool, Any, float]:
+    """One try of an item inside a Ray task (ray.cancel raises KeyboardInterrupt in it,
+    which unwinds through the item's cleanup)."""
+    pin_threads()
+    return _attempt(work, item)
+
+
+# --- the runner --------------------------------------------------------------------------
+
+
+class _Progress:
+    """Prints one line per finished item: ``[done/total] text (ETA ...)``."""
+
+    def __init__(self, total: int, skipped: int, describe: Callable[[Outcome], str]) -> None:
+        self.total, self.done, self.to_run = total, skipped, total - skipped
+        self.finished_run = 0
+        self.start = time.perf_counter()
+        self.describe = describe
+
+    def __call__(self, outcome: Outcome) -> None:
+        if self.total == 1:  # a single item: the command prints its result itself
+            return
+        self.done += 1
+        self.finished_run += 1
+        left = self.to_run - self.finished_run
+        elapsed = time.perf_counter() - self.start
+        eta = f", ETA {_clock(elapsed / self.finished_run * left)}" if left else ""
+        print(f"[{self.done}/{self.total}] {self.describe(outcome)}{eta}", flush=True)
+
+
+def _clock(seconds: float) -> str:
+    seconds = round(seconds)
+    return f"{seconds // 3600}:{seconds // 60 % 60:02d}:{seconds % 60:02d}"
+
+
+def run_batch(
+    work: Callable[[Any], Any],
+    items: Sequence[Any],
+    names: Sequence[str],
+    outputs: Sequence[Path],
+    *,
+    describe: Callable[[Outcome], str],
+    executor: str = "local",
+    jobs: int = 1,
+    retries: int = 1,
+    resume: bool = False,
+    ray_address: str | None = None,
+) -> list[Outcome]:
+    """Run ``work`` (a picklable top-level function) on every item; returns the outcomes
+    in item order. ``outputs[i]`` is the folder item ``i`` writes (atomically, see
+    :func:`skel2mjcf.outputs.atomic_folder`): used by ``resume`` and to clean up after an
+    interrupt. ``describe(outcome)`` is the progress text of a finished item (done or
+    failed). Raises :class:`Interrupted` after stopping the workers."""
+    if executor not in EXECUTORS:
+        raise ValueError(f"executor {executor!r}: expected one of {', '.join(EXECUTORS)}")
+    outcomes = [Outcome(i, name) for i, name in enumerate(names)]
+    todo = []
+    for outcome, folder in zip(outcomes, outputs, strict=True):
+        if resume and is_complete(folder):
+            outcome.status = "skipped"
+        else:
+            todo.append(outcome.index)
+    progress = _Progress(len(items), len(items) - len(todo), describe)
+    try:
+        if not todo:
+            pass
+        elif executor == "ray":
+            _run_ray(work, items, outcomes, todo, jobs, retries, ray_address, progress)
+        elif jobs <= 1 or len(todo) == 1:
+            _run_here(work, items, outcomes, todo, retries, progress)
+        else:
+            _run_pool(work, items, outcomes, todo, jobs, retries, progress)
+    except BaseException:
+        for outcome, folder in zip(outcomes, outputs, strict=True):
+            if outcome.status == "pending":
+                remove_partial(folder)
+        raise
+    return outcomes
+
+
+def remove_partial(folder: Path) -> None:
+    """Remove what an unfinished item may have left: ``.<name>.tmp-*`` beside ``folder``."""
+    folder = Path(folder)
+    if folder.parent.is_dir():
+        for tmp in folder.parent.glob(f".{folder.name}.tmp-*"):
+            shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _record(
+    outcome: Outcome, result: tuple[bool, Any, float], retries: int, progress: _Progress
+) -> bool:
+    """Store one attempt's result; True when the item should be run again."""
+    ok, value, seconds = result
+    outcome.attempts += 1
+    outcome.seconds += seconds
+    if ok:
+        outcome.status, outcome.value, outcome.error = "done", value, None
+    elif outcome.attempts <= retries:
+        outcome.error = value
+        return True
+    else:
+        outcome.status, outcome.error = "failed", value
+    progress(outcome)
+    return False
+
+
+def _run_here(work, items, outcomes, todo, retries, progress) -> None:
+    for index in todo:
+        while True:
+            start = time.perf_counter()
+            try:
+                result = (True, work(items[index]), time.perf_counter() - start)
+            except Exception as exc:
+                result = (False, f"{type(exc).__name__}: {exc}", time.perf_counter() - start)
+            if not _record(outcomes[index], result, retries, progress):
+                break
+
+
+@contextmanager
+def _thread_env() -> Iterator[None]:
+    """:data:`THREAD_ENV` in ``os.environ`` while worker processes start (they inherit it)."""
+    saved = {k: os.environ.get(k) for k in THREAD_ENV}
+    os.environ.update(THREAD_ENV)
+    try:
+        yield
+    finally:
+        for key, value in saved.items():
+            if value is None:
+                os.environ.pop(key, None)
+            else:
+                os.environ[key] = value
+
+
+def _stop_pool(pool: ProcessPoolExecutor) -> None:
+    """Stop the pool's workers now: SIGTERM, then SIGKILL for any still alive after the grace."""
+    # ProcessPoolExecutor has no public way to stop its workers before Python 3.14
+    procs = list((getattr(pool, "_processes", None) or {}).values())
+    for proc in procs:
+        if proc.is_alive():
+            proc.terminate()
+    deadline = time.monotonic() + STOP_GRACE_S
+    for proc in procs:
+        proc.join(max(0.0, deadline - time.monotonic()))
+        if proc.is_alive():
+            proc.kill()
+            proc.join(1.0)
+    pool.shutdown(wait=False, cancel_futures=True)
+
+
+def _new_pool(jobs: int) -> ProcessPoolExecutor:
+    # spawn: workers import numpy afresh under THREAD_ENV (fork would inherit BLAS threads)
+    context = multiprocessing.get_context("spawn")
+    return ProcessPoolExecutor(jobs, mp_context=context, initializer=_init_worker)
+
+
+def _run_pool(work, items, outcomes, todo, jobs, retries, progress) -> None:
+    queue = list(todo)
+    pool = _new_pool(jobs)
+    running: dict[Future, int] = {}
+    try:
+        while queue or running:
+            while queue and len(running) < jobs:
+                index = queue.pop(0)
+                with _thread_env():  # workers start on demand, at submit
+                    running[pool.submit(_attempt, work, items[index])] = index
+            finished, _ = wait(running, return_when=FIRST_COMPLETED)
+            if any(isinstance(f.exception(), BrokenProcessPool) for f in finished):
+                finished = set(running)  # a worker died: every item in flight lost its try
+                _stop_pool(pool)
+                pool = _new_pool(jobs)
+            for future in finished:
+                index = running.pop(future)
+                error = future.exception()
+                if error is None:
+                    result = future.result()
+                else:
+                    result = (False, f"worker process died ({type(error).__name__})", 0.0)
+                if _record(outcomes[index], result, retries, progress):
+                    queue.insert(0, index)
+    except BaseException:
+        _stop_pool(pool)
+        raise
+    pool.shutdown(wait=True)
+
+
+def _ray_module():
+    try:
+        import ray
+    except ImportError:
+        raise MissingExecutor(missing("cluster")) from None
+    return ray
+
+
+def _run_ray(work, items, outcomes, todo, jobs, retries, ray_address, progress) -> None:
+    ray = _ray_module()
+    started = False
+    if not ray.is_initialized():
+        address = ray_address or os.environ.get(RAY_ADDRESS_ENV)
+        import logging
+
+        ray.init(
+            address=address,
+            num_cpus=None if address else jobs,
+            include_dashboard=False,
+            log_to_driver=False,
+            logging_level=logging.ERROR,
+            runtime_env={"env_vars": dict(THREAD_ENV)},
+        )
+        started = True
+    task = ray.remote(num_cpus=1, max_retries=0)(_ray_attempt)
+    running = {task.remote(work, items[i]): i for i in todo}
+    try:
+        while running:
+            finished, _ = ray.wait(list(running), num_returns=1)
+            for ref in finished:
+                index = running.pop(ref)
+                try:
+                    result = ray.get(ref)
+                except Exception as exc:  # the worker died or Ray failed the task
+                    result = (False, f"{type(exc).__name__}: {exc}".splitlines()[0], 0.0)
+                if _record(outcomes[index], result, retries, progress):
+                    running[task.remote(work, items[index])] = index
+    except BaseException:
+        for ref in running:
+            ray.cancel(ref)  # KeyboardInterrupt in the task: its cleanup runs
+        if running:
+            ray.wait(list(running), num_returns=len(running), timeout=STOP_GRACE_S)
+        raise
+    finally:
+        if started:
+            ray.shutdown()
+
+
+def format_table(outcomes: Sequence[Outcome]) -> str:
+    """The final table: how many items were done, skipped, retried and failed, naming the
+    retried ones and giving each failure's error."""
+    by = {s: [o for o in outcomes if o.status == s] for s in ("done", "skipped", "failed")}
+    retried = [o for o in outcomes if o.retried]
+    counts = {"done": by["done"], "skipped": by["skipped"], "retried": retried}
+    lines = [f"{label:<8} {len(group):>5}" for label, group in counts.items()]
+    if retried:
+        lines[2] += "  " + ", ".join(o.name for o in retried)
+    lines.append(f"{'failed':<8} {len(by['failed']):>5}")
+    for outcome in by["failed"]:
+        lines.append(f"  {outcome.name}: {outcome.error} ({outcome.attempts} attempts)")
+    return "\n".join(lines)
+
+
+def exit_status(outcomes: Sequence[Outcome]) -> int:
+    """0 when every item is done or skipped, 1 when some failed."""
+    return 1 if any(o.status == "failed" for o in outcomes) else 0
+
+
+def report_interrupt(exc: Interrupted, prog: str) -> int:
+    """Print the one line an interrupted command ends with; returns its exit status."""
+    print(f"{prog}: interrupted by {exc}; finished folders are complete", file=sys.stderr)
+    return exc.exit_status
