@@ -3,6 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import sys
+import warnings
+from collections.abc import Iterator
+from contextlib import contextmanager
 
 from skel2mjcf.model import MODEL_DIR_ENV
 
@@ -60,3 +64,15 @@ def check_batch_arguments(args: argparse.Namespace) -> str | None:
     if args.executor == "ray":
         return missing("cluster")
     return None
+
+
+@contextmanager
+def warnings_to_stderr() -> Iterator[None]:
+    """Print the warnings raised in the block as ``warning: ...`` lines on stderr."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            yield
+        finally:
+            for w in caught:
+                print(f"warning: {w.message}", file=sys.stderr)

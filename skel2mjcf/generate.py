@@ -17,7 +17,6 @@ import argparse
 import os
 import sys
 import time
-import warnings
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -26,7 +25,12 @@ import numpy as np
 
 from skel2mjcf.batch import Outcome, exit_status, format_table, run_batch
 from skel2mjcf.betas_io import BetasError, load_betas
-from skel2mjcf.cli_args import add_batch_arguments, add_model_dir_argument, check_batch_arguments
+from skel2mjcf.cli_args import (
+    add_batch_arguments,
+    add_model_dir_argument,
+    check_batch_arguments,
+    warnings_to_stderr,
+)
 from skel2mjcf.mjcf.actuators import ACTUATOR_KINDS
 from skel2mjcf.mjcf.collision import COLLISION_KINDS
 from skel2mjcf.mjcf.inertia import DEFAULT_DENSITY, format_mass_fraction_table
@@ -119,31 +123,27 @@ def _model(source: str | None, gender: str) -> SkelModel:
 
 
 def _subjects(args: argparse.Namespace) -> tuple[list[str], list[str], np.ndarray]:
-    """(names, genders, β (N, 10)) of the β file or subjects CSV; warnings go to stderr."""
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        if is_subjects_csv(args.betas):
-            if args.name:
-                raise InputError("--name: a subjects CSV names its models itself")
-            subjects = read_subjects(args.betas)
-            names = [s.name for s in subjects]
-            genders = [s.gender for s in subjects]
-            betas = np.stack([s.betas for s in subjects])
+    """(names, genders, β (N, 10)) of the β file or subjects CSV."""
+    if is_subjects_csv(args.betas):
+        if args.name:
+            raise InputError("--name: a subjects CSV names its models itself")
+        subjects = read_subjects(args.betas)
+        names = [s.name for s in subjects]
+        genders = [s.gender for s in subjects]
+        betas = np.stack([s.betas for s in subjects])
+    else:
+        betas = load_betas(args.betas)
+        if args.name:
+            try:
+                base = check_name(args.name)
+            except ValueError as exc:
+                raise InputError(f"--name: {exc}") from None
         else:
-            betas = load_betas(args.betas)
-            if args.name:
-                try:
-                    base = check_name(args.name)
-                except ValueError as exc:
-                    raise InputError(f"--name: {exc}") from None
-            else:
-                base = safe_name(Path(args.betas).stem)
-            n = len(betas)
-            width = max(3, len(str(n - 1)))
-            names = [base] if n == 1 else [f"{base}_{i:0{width}d}" for i in range(n)]
-            genders = [args.gender] * n
-    for w in caught:
-        print(f"warning: {w.message}", file=sys.stderr)
+            base = safe_name(Path(args.betas).stem)
+        n = len(betas)
+        width = max(3, len(str(n - 1)))
+        names = [base] if n == 1 else [f"{base}_{i:0{width}d}" for i in range(n)]
+        genders = [args.gender] * n
     return names, genders, betas
 
 
@@ -159,8 +159,9 @@ def prepare_jobs(args: argparse.Namespace) -> tuple[list[Job], SkelModel]:
     if args.report_poses < 1:
         raise InputError(f"--report-poses must be at least 1, got {args.report_poses}")
     try:
-        names, genders, betas = _subjects(args)
-        models = {g: _model(args.model_dir, g) for g in sorted(set(genders))}
+        with warnings_to_stderr():
+            names, genders, betas = _subjects(args)
+            models = {g: _model(args.model_dir, g) for g in sorted(set(genders))}
     except BetasError as exc:
         raise InputError(str(exc)) from None
     except (ModelFileError, OSError) as exc:

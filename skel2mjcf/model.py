@@ -11,6 +11,7 @@ from __future__ import annotations
 import io
 import os
 import pickle
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from pathlib import Path
@@ -188,6 +189,30 @@ def _readonly(array: np.ndarray) -> np.ndarray:
     return array
 
 
+class ModelNamesWarning(UserWarning):
+    """A model file names its joints or DOFs differently from SKEL (they are used by index)."""
+
+
+def _names(raw: Mapping[str, Any], key: str, expected: tuple[str, ...], source: str) -> tuple:
+    """The file's ``key`` list of names; a different count is refused, different names only
+    warned about: the official SKEL code also ignores them and goes by index."""
+    try:
+        names = tuple(str(n) for n in raw[key])
+    except TypeError:
+        raise ModelFileError(f"{source}: '{key}' is not a list of names") from None
+    if len(names) != len(expected):
+        raise ModelFileError(f"{source}: '{key}' has {len(names)} names, expected {len(expected)}")
+    differing = [f"{a!r} (SKEL: {b!r})" for a, b in zip(names, expected, strict=True) if a != b]
+    if differing:
+        warnings.warn(
+            f"{source}: '{key}' differs from SKEL's at {len(differing)} place(s), e.g. "
+            f"{differing[0]}; the model is used by index, as the official code does",
+            ModelNamesWarning,
+            stacklevel=3,
+        )
+    return names
+
+
 def model_from_dict(raw: Mapping[str, Any], source: str, gender: str) -> SkelModel:
     """Validate an unpickled model dict and convert it to a :class:`SkelModel`.
 
@@ -242,12 +267,8 @@ def model_from_dict(raw: Mapping[str, Any], source: str, gender: str) -> SkelMod
         if faces.size and (faces.min() < 0 or faces.max() >= count):
             raise ModelFileError(f"{source}: '{name}' indexes vertices outside 0..{count - 1}")
 
-    joints_name = tuple(str(n) for n in raw["joints_name"])
-    pose_params_name = tuple(str(n) for n in raw["pose_params_name"])
-    if joints_name != JOINT_NAMES:
-        raise ModelFileError(f"{source}: 'joints_name' is not SKEL's 24 joints: {joints_name}")
-    if pose_params_name != DOF_NAMES:
-        raise ModelFileError(f"{source}: 'pose_params_name' is not SKEL's 46 DOFs")
+    joints_name = _names(raw, "joints_name", JOINT_NAMES, source)
+    pose_params_name = _names(raw, "pose_params_name", DOF_NAMES, source)
 
     kintree = arrays["osim_kintree_table"]
     if not np.array_equal(kintree[1], np.arange(NUM_JOINTS)):

@@ -95,8 +95,7 @@ def render_qpos(
     kinematics run, no physics. ``distance`` fixes the camera distance (m) for pictures
     whose sizes should compare; by default each picture frames its body.
     """
-    model.vis.headlight.ambient[:] = HEADLIGHT_AMBIENT
-    model.vis.headlight.diffuse[:] = HEADLIGHT_DIFFUSE
+    light_for_pictures(model)
     if show == "both":
         model.skin_rgba[:, 3] = np.where(
             model.skin_group == SKIN_GROUP, TRANSLUCENT_SKIN_ALPHA, model.skin_rgba[:, 3]
@@ -113,14 +112,25 @@ def render_qpos(
             for v, view in enumerate(views):
                 camera = _frame_camera(model, data, view, distance)
                 renderer.update_scene(data, camera=camera, scene_option=option)
-                colour = renderer.render()
-                renderer.enable_depth_rendering()
-                depth = renderer.render()
-                renderer.disable_depth_rendering()
-                empty = depth >= depth.max()  # nothing drawn: paint a light background
-                colour[empty] = int(255 * BACKGROUND_GREY)
-                images[p, v] = colour
+                images[p, v] = render_on_light_background(renderer)
     return images
+
+
+def light_for_pictures(model: mujoco.MjModel) -> None:
+    """Brighten the headlight of ``model`` (modified in place) so bodies read clearly."""
+    model.vis.headlight.ambient[:] = HEADLIGHT_AMBIENT
+    model.vis.headlight.diffuse[:] = HEADLIGHT_DIFFUSE
+
+
+def render_on_light_background(renderer: mujoco.Renderer) -> np.ndarray:
+    """Render the renderer's current scene, with pixels where nothing was drawn painted
+    light grey (:data:`BACKGROUND_GREY`): (H, W, 3) uint8."""
+    colour = renderer.render()
+    renderer.enable_depth_rendering()
+    depth = renderer.render()
+    renderer.disable_depth_rendering()
+    colour[depth >= depth.max()] = int(255 * BACKGROUND_GREY)
+    return colour
 
 
 def tile(images: np.ndarray) -> np.ndarray:

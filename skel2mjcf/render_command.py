@@ -83,7 +83,13 @@ def run(args: argparse.Namespace) -> int:
     from skel2mjcf.render import RenderUnavailable, render_qpos, save_png, tile
 
     try:
-        betas = load_betas(args.betas)[0] if args.betas else np.zeros(10)
+        rows = load_betas(args.betas) if args.betas else np.zeros((1, 10))
+        if len(rows) != 1:
+            raise ValueError(
+                f"{args.betas}: {len(rows)} β rows; render draws one body: give a file with "
+                "one row (generate all with skel2mjcf --betas, then render each)"
+            )
+        betas = rows[0]
         width, height = (int(v) for v in args.size.lower().split("x"))
         names, poses = _poses(args)
         model = load_model(args.model_dir, args.gender)

@@ -188,8 +188,10 @@ def match_report(
     """Compare a :class:`~skel2mjcf.mjcf.BuiltModel` with the reference over random poses.
 
     ``model`` is the compiled model to check, by default ``built.compile()``; pass one
-    loaded from the written MJCF file to check the file itself.
+    loaded from the written MJCF file to check the file itself. A report of the built spec
+    itself (no ``model``) is also kept as ``built.report``, which ``built.write()`` stores.
     """
+    checks_the_spec = model is None
     if n_poses < 1:
         raise ValueError(f"n_poses must be at least 1, got {n_poses}")
     mapping = built.mapping
@@ -253,7 +255,7 @@ def match_report(
 
     back_poses, back_trans = mapping.skel_from_qpos(qpos)
     has_skin = BODY_SKIN_NAME in skin_index
-    return MatchReport(
+    report = MatchReport(
         model_source=built.model.source,
         gender=built.gender,
         betas=[float(v) for v in built.betas],
@@ -273,3 +275,6 @@ def match_report(
         roundtrip_pose_rad=float(np.abs(back_poses - poses).max()),
         roundtrip_trans_m=float(np.abs(back_trans - trans).max()),
     )
+    if checks_the_spec:
+        built.report = report  # what built.write() stores in model.json
+    return report

@@ -100,12 +100,24 @@ def _corrupt(raw: dict, **changes) -> dict:
         ),
         ({"skin_template_f": np.full((13776, 3), 7000)}, "indexes vertices outside"),
         ({"skin_template_f": np.zeros((13776, 3)) + 0.5}, "must hold integers"),
-        ({"joints_name": ["a"] * 24}, "'joints_name' is not SKEL's 24 joints"),
+        ({"joints_name": ["a"] * 23}, "'joints_name' has 23 names, expected 24"),
+        ({"pose_params_name": 7}, "'pose_params_name' is not a list of names"),
     ],
 )
 def test_malformed_files_get_clear_errors(raw: dict, changes: dict, message: str) -> None:
     with pytest.raises(ModelFileError, match=message):
         model_from_dict(_corrupt(raw, **changes), "bad.pkl", "male")
+
+
+def test_other_joint_and_dof_names_load_with_a_warning(raw: dict) -> None:
+    """The official code ignores these names, so a file that spells them differently loads."""
+    from skel2mjcf.model import ModelNamesWarning
+
+    renamed = _corrupt(raw, joints_name=[f"j{i}" for i in range(24)])
+    with pytest.warns(ModelNamesWarning, match="'joints_name' differs from SKEL's at 24"):
+        model = model_from_dict(renamed, "renamed.pkl", "male")
+    assert model.joints_name[3] == "j3"
+    np.testing.assert_array_equal(model.parents, model_from_dict(raw, "x", "male").parents)
 
 
 def test_unknown_gender(raw: dict) -> None:

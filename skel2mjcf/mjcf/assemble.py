@@ -110,6 +110,7 @@ class BuiltModel:
     couplings: list[CouplingFit]
     bone_split: BoneSplit | None
     inertias: list[SegmentInertia] = field(default_factory=list)
+    report: MatchReport | None = None  # set by skel2mjcf.match_report(built)
 
     @property
     def gender(self) -> str:
@@ -139,10 +140,11 @@ class BuiltModel:
         report: MatchReport | None = None,
     ) -> Path:
         """Write the model folder ``<directory>/<name>/`` (MJCF, mesh assets, scene.xml,
-        README, model.json with ``report`` when given); ``name`` defaults to the model name.
-        Returns the folder."""
+        README, model.json with ``report``, by default the match report last computed for
+        this model, if any); ``name`` defaults to the model name. Returns the folder."""
         from skel2mjcf.write import write_model_folder
 
+        report = report if report is not None else self.report
         return write_model_folder(
             self,
             directory,

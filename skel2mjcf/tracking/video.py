@@ -1,8 +1,9 @@
 """A video of a tracking run, rendered offscreen (needs an OpenGL backend, e.g. MUJOCO_GL=egl).
 
 Frames are rendered with ``mujoco.Renderer`` from a camera that follows the pelvis from the
-body's right side, at the clip's frame rate (at most :data:`MAX_FPS`). They are written as
-an mp4 when ``imageio`` and ``imageio-ffmpeg`` are installed, else as numbered PNG files
+body's right side, at the clip's frame rate (at most :data:`MAX_FPS`), brightly lit on a
+light background. They are written as an mp4 when ``imageio`` and ``imageio-ffmpeg`` (the
+``video`` extra) are installed, else as numbered PNG files
 (:func:`skel2mjcf.render.save_png`) in a folder, and the caller is told which.
 """
 
@@ -13,17 +14,28 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from skel2mjcf.render import offscreen_renderer, save_png
+from skel2mjcf.render import (
+    light_for_pictures,
+    offscreen_renderer,
+    render_on_light_background,
+    save_png,
+)
 
 MAX_FPS = 30.0
 WIDTH, HEIGHT = 640, 480
 CAMERA_DISTANCE = 3.0  # m
 CAMERA_ELEVATION = -10.0  # degrees
 CAMERA_AZIMUTH = 0.0  # degrees: looking along +X, at the body's right side
+FLOOR_RGBA = (0.55, 0.6, 0.65, 1.0)  # a mid grey-blue floor under the light background
 
 
 def render_frames(model: mujoco.MjModel, qpos: np.ndarray) -> np.ndarray:
-    """Render each row of ``qpos`` (F, nq) of ``model``: (F, HEIGHT, WIDTH, 3) uint8."""
+    """Render each row of ``qpos`` (F, nq) of ``model``: (F, HEIGHT, WIDTH, 3) uint8.
+
+    The headlight is brightened and plane geoms (the floor) get :data:`FLOOR_RGBA` in
+    ``model`` (modified in place), and the sky is painted light, so the body stands out."""
+    light_for_pictures(model)
+    model.geom_rgba[model.geom_type == mujoco.mjtGeom.mjGEOM_PLANE] = FLOOR_RGBA
     renderer = offscreen_renderer(model, WIDTH, HEIGHT)
     data = mujoco.MjData(model)
     camera = mujoco.MjvCamera()
@@ -39,7 +51,7 @@ def render_frames(model: mujoco.MjModel, qpos: np.ndarray) -> np.ndarray:
             mujoco.mj_kinematics(model, data)
             camera.lookat[:] = [data.xpos[pelvis, 0], data.xpos[pelvis, 1], 0.9]
             renderer.update_scene(data, camera=camera)
-            frames[i] = renderer.render()
+            frames[i] = render_on_light_background(renderer)
     return frames
 
 
