@@ -133,8 +133,7 @@ def _worker_sigterm(signum: int, _frame: Any) -> None:
 
 
 def _init_worker() -> None:
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C reaches the parent, which stops us
-    signal.signal(signal.SIGTERM, _worker_sigterm)
+    signal.signal(signal.SIGTERM, _worker_sigterm)  # SIGINT is ignored from the start
     pin_threads()
 
 
@@ -275,13 +274,18 @@ def _run_here(work, items, outcomes, todo, retries, progress) -> None:
 
 
 @contextmanager
-def _thread_env() -> Iterator[None]:
-    """:data:`THREAD_ENV` in ``os.environ`` while worker processes start (they inherit it)."""
+def _worker_start() -> Iterator[None]:
+    """While worker processes start (they inherit both): :data:`THREAD_ENV` in
+    ``os.environ``, and SIGINT ignored, so that a Ctrl-C, which the terminal sends to every
+    process of the group, reaches only this process (which then stops the workers), even
+    while a worker is still importing."""
     saved = {k: os.environ.get(k) for k in THREAD_ENV}
     os.environ.update(THREAD_ENV)
+    sigint = signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
         yield
     finally:
+        signal.signal(signal.SIGINT, sigint)
         for key, value in saved.items():
             if value is None:
                 os.environ.pop(key, None)
@@ -319,7 +323,7 @@ def _run_pool(work, items, outcomes, todo, jobs, retries, progress) -> None:
         while queue or running:
             while queue and len(running) < jobs:
                 index = queue.pop(0)
-                with _thread_env():  # workers start on demand, at submit
+                with _worker_start():  # workers start on demand, at submit
                     running[pool.submit(_attempt, work, items[index])] = index
             finished, _ = wait(running, return_when=FIRST_COMPLETED)
             if any(isinstance(f.exception(), BrokenProcessPool) for f in finished):
