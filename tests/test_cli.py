@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -34,3 +37,23 @@ def test_write_synthetic_files_load_back(tmp_path: Path, capsys) -> None:
         assert model.source == str(path)
         assert model.skin_template_f.shape == (13776, 3)
     assert sorted(p.suffix for p in tmp_path.iterdir()) == [".obj"] * 4 + [".pkl"] * 2
+
+
+@pytest.mark.parametrize(
+    "command",
+    [
+        ["-m", "skel2mjcf.cli", "--help"],
+        *(["-m", "skel2mjcf.cli", name, "--help"] for name in SUBCOMMANDS),
+        ["-m", "skel2mjcf.synthetic.rebuild", "--help"],
+    ],
+)
+def test_help_everywhere_explains_and_does_nothing(command, tmp_path: Path) -> None:
+    """``--help`` of every entry point prints usage and exits 0 without doing any work."""
+    root = Path(__file__).resolve().parents[1]
+    done = subprocess.run(
+        [sys.executable, *command], cwd=tmp_path, capture_output=True, text=True, timeout=120,
+        env=dict(os.environ, PYTHONPATH=str(root)),
+    )  # fmt: skip
+    assert done.returncode == 0 and done.stderr == ""
+    assert done.stdout.startswith("usage:") and "--help" in done.stdout
+    assert list(tmp_path.iterdir()) == []

@@ -149,3 +149,45 @@ def test_synthetic_stand_in_with_report(tmp_path, betas_file, capsys, monkeypatc
     assert meta["report"]["match"]["passed"] and meta["report"]["physics"]["passed"]
     assert meta["report"]["physics"]["max_drift_m"] < 1e-3
     assert "physics check" in (out / "subject" / "README.md").read_text()
+
+
+def test_default_names_come_safely_from_any_file_name(tmp_path, model_dir, capsys):
+    betas = tmp_path / "my betas (1).npy"
+    np.save(betas, np.zeros(10))
+    assert _run("--betas", betas, "--model-dir", model_dir, "--out", tmp_path / "o",
+                "--no-report") == 0  # fmt: skip
+    assert (tmp_path / "o" / "my_betas_1" / "my_betas_1.xml").is_file()
+    assert _run("--betas", betas, "--model-dir", model_dir, "--out", tmp_path / "o",
+                "--name", "my betas", "--no-report") == 2  # fmt: skip
+    assert "--name: name 'my betas' must start" in capsys.readouterr().err
+
+
+def test_subjects_csv(tmp_path, capsys, monkeypatch):
+    monkeypatch.delenv(MODEL_DIR_ENV, raising=False)
+    table = tmp_path / "subjects.csv"
+    table.write_text("name,gender,b0,b1\ns01,female,-1,2\ns02,male,0.5,0\n")
+    assert _run("--betas", table, "--out", tmp_path / "o", "--no-report") == 0
+    err = capsys.readouterr().err
+    assert "2 β values per subject, zero-padding to 10" in err
+    s01 = json.loads((tmp_path / "o" / "s01" / "model.json").read_text())
+    s02 = json.loads((tmp_path / "o" / "s02" / "model.json").read_text())
+    assert s01["gender"] == "female" and s01["betas"] == [-1.0, 2.0] + [0.0] * 8
+    assert s02["gender"] == "male" and s02["betas"][0] == 0.5
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("name,gender,b0\ns01,other,1\n", "gender 'other' is not one of male, female"),
+        ("name,gender,b0\ns 1,male,1\n", "line 2: name 's 1' must start"),
+        ("name,gender,b0\ns1,male,x\n", "line 2: β values are not numeric"),
+        ("name,gender,b0\ns1,male,1\ns1,male,2\n", "repeated subject names s1"),
+        ("name,b0\ns1,1\n", "needs the columns name and gender"),
+    ],
+)
+def test_bad_subjects_csv_exit_2(tmp_path, capsys, text, message):
+    table = tmp_path / "subjects.csv"
+    table.write_text(text)
+    assert _run("--betas", table, "--out", tmp_path / "o") == 2
+    assert message in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()

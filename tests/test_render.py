@@ -75,4 +75,8 @@ def test_render_command_rejects_bad_input(tmp_path: Path, capsys) -> None:
     assert "expected finite SKEL poses of shape (P, 46)" in capsys.readouterr().err
     assert main(["render", "--preset", "moonwalk"]) == 2
     assert "unknown preset(s) moonwalk" in capsys.readouterr().err
+    rows = tmp_path / "two.npy"
+    np.save(rows, np.zeros((2, 10)))
+    assert main(["render", "--betas", str(rows), "--out", str(tmp_path / "o")]) == 2
+    assert "2 β rows; render draws one body" in capsys.readouterr().err
     assert not (tmp_path / "o").exists()

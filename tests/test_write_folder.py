@@ -133,3 +133,31 @@ def test_written_file_matches_the_reference_exactly(synthetic_male, tmp_path):
         np.testing.assert_allclose(
             getattr(from_file, field), getattr(direct, field), rtol=1e-12, atol=1e-12
         )
+
+
+def test_write_stores_the_computed_report(random_model, tmp_path):
+    from skel2mjcf.report import match_report
+
+    built = build(np.zeros(10), model=random_model, collision=None)
+    report = match_report(built, n_poses=2)
+    folder = built.write(tmp_path, "checked")
+    stored = json.loads((folder / "model.json").read_text())["report"]
+    assert stored["joint_position_m"] == pytest.approx(report.joint_position_m, abs=1e-18)
+    assert "Match" in (folder / "README.md").read_text()
+
+
+def test_readme_snippet_runs_from_the_model_folder(folder):
+    """The README's Python snippet, run as written from the folder it names."""
+    import os
+    import subprocess
+    import sys
+
+    readme = (folder / "README.md").read_text()
+    snippet = readme.split("```python\n", 1)[1].split("```", 1)[0]
+    assert "From this folder:" in readme
+    done = subprocess.run(
+        [sys.executable, "-c", snippet + "print(model.nbody)"], cwd=folder,
+        capture_output=True, text=True, timeout=120, env=dict(os.environ),
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    assert int(done.stdout) > 24
