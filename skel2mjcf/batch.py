@@ -27,6 +27,7 @@ The rules every executor follows:
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing
 import os
 import shutil
@@ -156,8 +157,8 @@ def _attempt(work: Callable[[Any], Any], item: Any) -> tuple[bool, Any, float]:
 
 
 def _ray_attempt(work: Callable[[Any], Any], item: Any) -> tuple[bool, Any, float]:
-    """One try of an item inside a Ray task (ray.cancel raises KeyboardInterrupt in it,
-    which unwinds through the item's cleanup)."""
+    """One try of an item inside a Ray task. A task stopped by an interrupt may leave its
+    temporary folder, which the runner removes (:func:`remove_partial`)."""
     pin_threads()
     return _attempt(work, item)
 
@@ -353,13 +354,14 @@ def _ray_module():
     return ray
 
 
-def _run_ray(work, items, outcomes, todo, jobs, retries, ray_address, progress) -> None:
-    ray = _ray_module()
-    started = False
-    if not ray.is_initialized():
-        address = ray_address or os.environ.get(RAY_ADDRESS_ENV)
-        import logging
+def _connect_ray(ray, address: str | None, jobs: int) -> None:
+    """Connect to the Ray cluster at ``address`` (or ``RAY_ADDRESS``), else start a local
+    Ray instance of ``jobs`` CPUs; this process keeps its SIGINT / SIGTERM handling."""
+    import logging
 
+    handlers = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    address = address or os.environ.get(RAY_ADDRESS_ENV)
+    try:
         ray.init(
             address=address,
             num_cpus=None if address else jobs,
@@ -368,29 +370,99 @@ def _run_ray(work, items, outcomes, todo, jobs, retries, ray_address, progress) 
             logging_level=logging.ERROR,
             runtime_env={"env_vars": dict(THREAD_ENV)},
         )
-        started = True
-    task = ray.remote(num_cpus=1, max_retries=0)(_ray_attempt)
-    running = {task.remote(work, items[i]): i for i in todo}
-    try:
-        while running:
-            finished, _ = ray.wait(list(running), num_returns=1)
-            for ref in finished:
-                index = running.pop(ref)
-                try:
-                    result = ray.get(ref)
-                except Exception as exc:  # the worker died or Ray failed the task
-                    result = (False, f"{type(exc).__name__}: {exc}".splitlines()[0], 0.0)
-                if _record(outcomes[index], result, retries, progress):
-                    running[task.remote(work, items[index])] = index
-    except BaseException:
-        for ref in running:
-            ray.cancel(ref)  # KeyboardInterrupt in the task: its cleanup runs
-        if running:
-            ray.wait(list(running), num_returns=len(running), timeout=STOP_GRACE_S)
-        raise
+    except SystemExit:  # Ray's own SIGTERM handler, active while it starts
+        raise Interrupted(signal.SIGTERM) from None
     finally:
-        if started:
-            ray.shutdown()
+        for signum, handler in handlers.items():  # Ray replaces them with its own
+            signal.signal(signum, handler)
+
+
+class _DeferredSignals:
+    """Records SIGINT / SIGTERM instead of raising: Ray's blocking calls turn an exception
+    raised by a signal handler into a SystemError, so the loop polls :meth:`check`."""
+
+    def __init__(self) -> None:
+        self.signum: int | None = None
+
+    def __call__(self, signum: int, _frame: Any) -> None:
+        self.signum = self.signum or signum
+
+    def check(self) -> None:
+        if self.signum is not None:
+            raise Interrupted(self.signum)
+
+
+@contextmanager
+def _deferred_signals() -> Iterator[_DeferredSignals]:
+    deferred = _DeferredSignals()
+    previous = {s: signal.signal(s, deferred) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield deferred
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+
+
+def _run_ray(work, items, outcomes, todo, jobs, retries, ray_address, progress) -> None:
+    ray = _ray_module()
+    started = not ray.is_initialized()
+    running: dict = {}
+    with _deferred_signals() as deferred:
+        try:
+            if started:
+                _connect_ray(ray, ray_address, jobs)
+            task = ray.remote(num_cpus=1, max_retries=0)(_ray_attempt)
+            running = {task.remote(work, items[i]): i for i in todo}
+            while running:
+                deferred.check()
+                finished, _ = ray.wait(list(running), num_returns=1, timeout=0.2)
+                for ref in finished:
+                    index = running.pop(ref)
+                    try:
+                        result = ray.get(ref)
+                    except Exception as exc:  # the worker died or Ray failed the task
+                        result = (False, f"{type(exc).__name__}: {exc}".splitlines()[0], 0.0)
+                    if _record(outcomes[index], result, retries, progress):
+                        running[task.remote(work, items[index])] = index
+        except BaseException:
+            if not started:  # on a cluster: stop this run's tasks; a local instance just stops
+                for ref in running:
+                    ray.cancel(ref, force=True)
+            raise
+        finally:
+            if started:
+                ray.shutdown()
+                _stop_own_ray_processes()
+
+
+def _stop_own_ray_processes() -> None:
+    """Stop what is left of the local Ray instance this process started, e.g. after an
+    interrupt while Ray was still starting (then ``ray.shutdown`` does not know all of it).
+    Those processes name the instance's session folder, ``.../session_<date>_<our pid>/``."""
+    tag = f"_{os.getpid()}/"
+    pids = []
+    for cmdline in Path("/proc").glob("[0-9]*/cmdline"):
+        try:
+            text = cmdline.read_bytes().replace(b"\0", b" ").decode(errors="replace")
+        except OSError:
+            continue
+        if "/session_" in text and tag in text.split("/session_", 1)[1].split(" ", 1)[0] + "/":
+            pids.append(int(cmdline.parent.name))
+    for sig in (signal.SIGTERM, signal.SIGKILL):
+        for pid in pids:
+            with contextlib.suppress(OSError):
+                os.kill(pid, sig)
+        deadline = time.monotonic() + STOP_GRACE_S
+        while sig == signal.SIGTERM and time.monotonic() < deadline and any(map(_running, pids)):
+            time.sleep(0.1)
+
+
+def _running(pid: int) -> bool:
+    """Whether process ``pid`` exists and is not a zombie (Linux /proc)."""
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except (OSError, IndexError):
+        return False
 
 
 def format_table(outcomes: Sequence[Outcome]) -> str:
