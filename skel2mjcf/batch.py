@@ -322,7 +322,7 @@ def _run_pool(work, items, outcomes, todo, jobs, retries, progress) -> None:
     running: dict[Future, int] = {}
     try:
         while queue or running:
-            while queue and len(running) < jobs:
+            while queue and len(running) < 2 * jobs:  # one queued per worker hides latency
                 index = queue.pop(0)
                 with _worker_start():  # workers start on demand, at submit
                     running[pool.submit(_attempt, work, items[index])] = index

@@ -45,6 +45,7 @@ def test_write_synthetic_files_load_back(tmp_path: Path, capsys) -> None:
         ["-m", "skel2mjcf.cli", "--help"],
         *(["-m", "skel2mjcf.cli", name, "--help"] for name in SUBCOMMANDS),
         ["-m", "skel2mjcf.synthetic.rebuild", "--help"],
+        ["-m", "skel2mjcf.motion.gait", "--help"],
     ],
 )
 def test_help_everywhere_explains_and_does_nothing(command, tmp_path: Path) -> None:
