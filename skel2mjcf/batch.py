@@ -435,19 +435,26 @@ def _run_ray(work, items, outcomes, todo, jobs, retries, ray_address, progress) 
                 _stop_own_ray_processes()
 
 
-def _stop_own_ray_processes() -> None:
-    """Stop what is left of the local Ray instance this process started, e.g. after an
-    interrupt while Ray was still starting (then ``ray.shutdown`` does not know all of it).
-    Those processes name the instance's session folder, ``.../session_<date>_<our pid>/``."""
-    tag = f"_{os.getpid()}/"
-    pids = []
+def ray_session_processes(pid: int) -> list[int]:
+    """Running processes of the local Ray instance that process ``pid`` started: their
+    command lines name its session folder, ``.../session_<date>_<pid>/`` (Linux /proc)."""
+    tag = f"_{pid}/"
+    found = []
     for cmdline in Path("/proc").glob("[0-9]*/cmdline"):
         try:
             text = cmdline.read_bytes().replace(b"\0", b" ").decode(errors="replace")
         except OSError:
             continue
-        if "/session_" in text and tag in text.split("/session_", 1)[1].split(" ", 1)[0] + "/":
-            pids.append(int(cmdline.parent.name))
+        _, _, rest = text.partition("/session_")
+        if tag in rest.split(" ", 1)[0] + "/" and _running(int(cmdline.parent.name)):
+            found.append(int(cmdline.parent.name))
+    return found
+
+
+def _stop_own_ray_processes() -> None:
+    """Stop what is left of the local Ray instance this process started, e.g. after an
+    interrupt while Ray was still starting (then ``ray.shutdown`` does not know all of it)."""
+    pids = ray_session_processes(os.getpid())
     for sig in (signal.SIGTERM, signal.SIGKILL):
         for pid in pids:
             with contextlib.suppress(OSError):

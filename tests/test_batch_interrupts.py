@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from skel2mjcf.batch import ray_session_processes
 from skel2mjcf.bundled import demo_walk_path
 from skel2mjcf.outputs import MARKER, is_complete
 
@@ -149,20 +150,6 @@ def test_closed_stdout_ends_quietly(tmp_path) -> None:
     assert not [p for p in (tmp_path / "out").rglob(".*tmp-*")]
 
 
-def _ray_processes_of(pid: int) -> list[int]:
-    """Live processes of the Ray instance that process ``pid`` started (their command
-    lines name its session folder, ``session_<date>_<pid>``)."""
-    found = []
-    for cmdline in Path("/proc").glob("[0-9]*/cmdline"):
-        try:
-            text = cmdline.read_bytes().replace(b"\0", b" ").decode(errors="replace")
-        except OSError:
-            continue
-        if f"_{pid}/" in text and "/session_" in text and _alive(int(cmdline.parent.name)):
-            found.append(int(cmdline.parent.name))
-    return found
-
-
 def test_sigterm_stops_a_ray_run_and_its_local_ray(tmp_path) -> None:
     pytest.importorskip("ray")
     np.save(tmp_path / "b.npy", np.linspace(-0.5, 0.5, 40).reshape(4, 10))
@@ -172,7 +159,7 @@ def test_sigterm_stops_a_ray_run_and_its_local_ray(tmp_path) -> None:
         ["--betas", "b.npy", "--out", "out", "--no-report", "--jobs", "2", "--executor", "ray"],
         tmp_path,
     )
-    _wait_for(lambda: len(_ray_processes_of(proc.pid)) >= 2, "the local Ray instance")
+    _wait_for(lambda: len(ray_session_processes(proc.pid)) >= 2, "the local Ray instance")
     time.sleep(2.0)
     status, _, stderr, _ = _interrupt(proc, signal.SIGTERM, group=False)
     assert status == 143
@@ -181,8 +168,8 @@ def test_sigterm_stops_a_ray_run_and_its_local_ray(tmp_path) -> None:
         "skel2mjcf: interrupted by SIGTERM; finished folders are complete"
     )
     deadline = time.monotonic() + 10.0
-    while _ray_processes_of(proc.pid) and time.monotonic() < deadline:
+    while ray_session_processes(proc.pid) and time.monotonic() < deadline:
         time.sleep(0.2)
-    assert _ray_processes_of(proc.pid) == []
+    assert ray_session_processes(proc.pid) == []
     if out.exists():
         _assert_clean(set(), out, names)
