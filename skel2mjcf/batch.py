@@ -34,7 +34,6 @@ import shutil
 import signal
 import sys
 import time
-import traceback
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
@@ -140,18 +139,22 @@ def _init_worker() -> None:
 
 def _attempt(work: Callable[[Any], Any], item: Any) -> tuple[bool, Any, float]:
     """Run ``work(item)``: (True, result, s) or (False, 'Type: message', s)."""
-    global _IN_WORK
     start = time.perf_counter()
-    _IN_WORK = True
     try:
         return True, work(item), time.perf_counter() - start
-    except Interrupted:
-        os._exit(143)
     except Exception as exc:
-        detail = f"{type(exc).__name__}: {exc}"
-        if os.environ.get("SKEL2MJCF_TRACEBACK"):
-            detail += "\n" + traceback.format_exc()
-        return False, detail, time.perf_counter() - start
+        return False, f"{type(exc).__name__}: {exc}", time.perf_counter() - start
+
+
+def _pool_attempt(work: Callable[[Any], Any], item: Any) -> tuple[bool, Any, float]:
+    """One try of an item in a pool worker; stopped by SIGTERM, it unwinds through the
+    item's cleanup and ends the worker."""
+    global _IN_WORK
+    _IN_WORK = True
+    try:
+        return _attempt(work, item)
+    except Interrupted as exc:
+        os._exit(exc.exit_status)
     finally:
         _IN_WORK = False
 
@@ -220,13 +223,11 @@ def run_batch(
             todo.append(outcome.index)
     progress = _Progress(len(items), len(items) - len(todo), describe)
     try:
-        if not todo:
-            pass
-        elif executor == "ray":
+        if todo and executor == "ray":
             _run_ray(work, items, outcomes, todo, jobs, retries, ray_address, progress)
-        elif jobs <= 1 or len(todo) == 1:
+        elif todo and (jobs <= 1 or len(todo) == 1):
             _run_here(work, items, outcomes, todo, retries, progress)
-        else:
+        elif todo:
             _run_pool(work, items, outcomes, todo, jobs, retries, progress)
     except BaseException:
         for outcome, folder in zip(outcomes, outputs, strict=True):
@@ -264,14 +265,8 @@ def _record(
 
 def _run_here(work, items, outcomes, todo, retries, progress) -> None:
     for index in todo:
-        while True:
-            start = time.perf_counter()
-            try:
-                result = (True, work(items[index]), time.perf_counter() - start)
-            except Exception as exc:
-                result = (False, f"{type(exc).__name__}: {exc}", time.perf_counter() - start)
-            if not _record(outcomes[index], result, retries, progress):
-                break
+        while _record(outcomes[index], _attempt(work, items[index]), retries, progress):
+            pass
 
 
 @contextmanager
@@ -325,7 +320,7 @@ def _run_pool(work, items, outcomes, todo, jobs, retries, progress) -> None:
             while queue and len(running) < 2 * jobs:  # one queued per worker hides latency
                 index = queue.pop(0)
                 with _worker_start():  # workers start on demand, at submit
-                    running[pool.submit(_attempt, work, items[index])] = index
+                    running[pool.submit(_pool_attempt, work, items[index])] = index
             finished, _ = wait(running, return_when=FIRST_COMPLETED)
             if any(isinstance(f.exception(), BrokenProcessPool) for f in finished):
                 finished = set(running)  # a worker died: every item in flight lost its try
