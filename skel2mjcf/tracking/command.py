@@ -5,13 +5,15 @@ glob patterns or list files, :mod:`skel2mjcf.tracking.inputs`) and each mode (wi
 residual root assistance, without, or both) the body of the clip's β (or ``--betas``) is
 built with motor actuators, put on a floor and driven to follow the clip
 (:func:`skel2mjcf.tracking.tracker.track`). Results go to ``OUT/<clip>/<mode>/report.json``
-(see :mod:`skel2mjcf.tracking.metrics`), with ``--plot`` a PNG of the errors over time,
+(see :mod:`skel2mjcf.tracking.metrics`) with ``grf.csv`` (per-foot ground reaction force
+per frame), with ``--plot`` a PNG of the errors and ground forces over time,
 with ``--video`` an mp4 (or PNG frames). Each run's folder is written atomically
 (:func:`skel2mjcf.outputs.atomic_folder`); clips whose names collide get distinct folders.
 The runs go through :func:`skel2mjcf.batch.run_batch` (``--jobs``, ``--executor``,
-``--resume``, ``--retries``), one progress line per run, then the table of runs done,
-skipped, retried and failed. ``--demo`` tracks the bundled synthetic walk in both modes and
-plots them together. Optional packages (matplotlib, imageio-ffmpeg) are checked before any
+``--resume``, ``--retries``), one progress line per run and per simulated second, then
+the table of runs done, skipped, retried and failed and the tracking summary (success
+rate, mean joint error, real-time factor: :mod:`.summary`) of the runs done or skipped.
+``--demo`` tracks the bundled synthetic walk in both modes and plots them together. Optional packages (matplotlib, imageio-ffmpeg) are checked before any
 work starts.
 """
 
@@ -38,6 +40,7 @@ from skel2mjcf.motion import read_motion
 from skel2mjcf.outputs import atomic_folder, is_complete, unique_names
 from skel2mjcf.tracking.controller import Gains
 from skel2mjcf.tracking.inputs import ClipListError, find_clips
+from skel2mjcf.tracking.mpc import PlannerSettings
 
 DEMO_CLIP = demo_walk_path()
 MODES = {True: "residual", False: "no_residual"}
@@ -64,6 +67,8 @@ class Job:
     plot: bool
     video: bool
     force: bool
+    planner: PlannerSettings | None = None
+    consistent: bool = False
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -112,6 +117,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--root-smoothing", type=float, default=0.0, metavar="S",
         help="low-pass the followed root translation over S seconds (0: off)",
     )  # fmt: skip
+    parser.add_argument(
+        "--consistent", action="store_true",
+        help="first move the followed root so that the clip's own residual falls (RRA-like)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--planner", choices=("greedy", "sampling"), default="greedy",
+        help="greedy inverse dynamics (default) or predictive-sampling MPC (no residual)",
+    )  # fmt: skip
+    parser.add_argument("--samples", type=int, default=PlannerSettings.samples,
+                        help=f"MPC rollouts per replan ({PlannerSettings.samples})")  # fmt: skip
+    parser.add_argument("--horizon", type=float, default=PlannerSettings.horizon,
+                        help=f"MPC horizon in s ({PlannerSettings.horizon:g})")  # fmt: skip
     add_batch_arguments(parser, jobs_default=1)
 
 
@@ -170,6 +187,15 @@ def make_jobs(args: argparse.Namespace) -> list[Job]:
     if args.model_dir is not None and not Path(args.model_dir).is_dir():
         raise InputError(f"--model-dir {args.model_dir}: no such folder")
     betas = _betas(args.betas, len(clips))
+    planner = None
+    if args.planner == "sampling":
+        if args.residual:
+            raise InputError("--planner sampling tracks without residual: add --no-residual")
+        try:
+            planner = PlannerSettings(samples=args.samples, horizon=args.horizon)
+        except ValueError as exc:
+            raise InputError(str(exc)) from exc
+        args.residual = False
     modes = [args.residual] if args.residual is not None else (
         [True, False] if args.demo else [True]
     )  # fmt: skip
@@ -178,7 +204,7 @@ def make_jobs(args: argparse.Namespace) -> list[Job]:
         Job(str(clip), name, beta, args.gender, args.model_dir, mode,
             str(Path(args.out) / name / MODES[mode]), args.duration, args.strength,
             args.omega, args.toe_contact, args.balance, args.root_smoothing,
-            plot, args.video, args.force)
+            plot, args.video, args.force, planner, args.consistent)
         for clip, name, beta in zip(clips, unique_names(clips), betas, strict=True)
         for mode in modes
     ]  # fmt: skip
@@ -201,9 +227,13 @@ def _built(betas: tuple[float, ...], gender: str, model_dir: str | None,
     return build(np.array(betas), model=model, strength=strength, skin=visuals, bones=visuals)
 
 
+def _print_now(line: str) -> None:
+    print(line, flush=True)
+
+
 def run_job(job: Job) -> dict:
     """Track one clip in one mode and write its output folder; returns the report."""
-    from skel2mjcf.tracking.metrics import tracking_report
+    from skel2mjcf.tracking.metrics import tracking_report, write_grf_csv
     from skel2mjcf.tracking.tracker import scene_model, track
 
     clip = read_motion(job.clip_path)
@@ -212,12 +242,14 @@ def run_job(job: Job) -> dict:
     built = _built(betas, gender, job.model_dir, job.strength, job.video)
     result = track(clip, built, residual=job.residual, gains=Gains(omega=job.omega),
                    duration=job.duration, toe_contact=job.toe_contact, balance=job.balance,
-                   root_smoothing=job.root_smoothing)  # fmt: skip
+                   root_smoothing=job.root_smoothing, planner=job.planner,
+                   consistent=job.consistent, progress=_print_now)  # fmt: skip
     report = tracking_report(result)
     report["gender"] = gender
     report["betas"] = [float(b) for b in betas]
     out = Path(job.out_dir)
     with atomic_folder(out, force=job.force) as tmp:
+        write_grf_csv(result, tmp / "grf.csv")
         if job.plot:
             from skel2mjcf.tracking.plot import plot_reports
 
@@ -243,12 +275,18 @@ def _progress(job: Job, outcome: Outcome) -> str:
         return f"{head} FAILED ({outcome.error})"
     report = outcome.value
     fell = f"FELL at {report['fall_time_s']:.2f} s" if report["fell"] else "no fall"
+    if report["diverged"]:
+        measured = f"DIVERGED at {report['fall_time_s']:.2f} s, metrics invalid"
+    else:
+        measured = (
+            f"mean joint error {report['mean_joint_error_mm']:.1f} mm, residual force "
+            f"{report['residual_force_mean_pct_bw']:.1f}% BW mean, saturation "
+            f"{report['saturation_pct']:.1f}%"
+        )
     line = (
         f"{head} {report['seconds_tracked']:.2f}/{report['clip_duration_s']:.2f} s tracked "
-        f"({fell}), mean joint error {report['mean_joint_error_mm']:.1f} mm, residual force "
-        f"{report['residual_force_mean_pct_bw']:.1f}% BW mean, saturation "
-        f"{report['saturation_pct']:.1f}%, {report['wall_time_per_motion_second']:.2f} s wall "
-        f"per s -> {job.out_dir}/report.json"
+        f"({fell}), {measured}, {report['wall_time_per_motion_second']:.2f} s wall per s "
+        f"-> {job.out_dir}/report.json"
     )
     if "video" in report:
         line += f"; video: {report['video']}"
@@ -276,6 +314,14 @@ def run(args: argparse.Namespace) -> int:
     else:
         print(format_table(outcomes))
     reports = {o.name: o.value for o in outcomes if o.status == "done"}
+    reports.update({  # runs kept by --resume count in the summary too
+        o.name: json.loads((Path(jobs[o.index].out_dir) / "report.json").read_text())
+        for o in outcomes if o.status == "skipped"
+    })  # fmt: skip
+    if reports:
+        from skel2mjcf.tracking.summary import summary_table
+
+        print(summary_table(reports.values()))
     if args.demo and len(reports) > 1 and jobs[0].plot:
         from skel2mjcf.tracking.plot import plot_reports
 
