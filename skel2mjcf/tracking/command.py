@@ -13,8 +13,8 @@ The runs go through :func:`skel2mjcf.batch.run_batch` (``--jobs``, ``--executor`
 ``--resume``, ``--retries``), one progress line per run and per simulated second, then
 the table of runs done, skipped, retried and failed and the tracking summary (success
 rate, mean joint error, real-time factor: :mod:`.summary`) of the runs done or skipped.
-``--demo`` tracks the bundled synthetic walk in both modes and plots them together. Optional packages (matplotlib, imageio-ffmpeg) are checked before any
-work starts.
+``--demo`` tracks the bundled synthetic walk in both modes and plots them together.
+Optional packages (matplotlib, imageio-ffmpeg) are checked before any work starts.
 """
 
 from __future__ import annotations
