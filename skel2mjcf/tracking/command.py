@@ -23,7 +23,7 @@ import argparse
 import json
 import os
 import sys
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from functools import lru_cache
 from pathlib import Path
 
@@ -33,10 +33,11 @@ from skel2mjcf.batch import Outcome, exit_status, format_table, run_batch
 from skel2mjcf.betas_io import BetasError, load_betas
 from skel2mjcf.bundled import demo_walk_path
 from skel2mjcf.cli_args import add_batch_arguments, add_model_dir_argument, check_batch_arguments
+from skel2mjcf.convert.command import add_conversion_arguments, options_from_args
+from skel2mjcf.convert.pipeline import ConversionOptions, load_clip_for_tracking
 from skel2mjcf.extras import missing
 from skel2mjcf.model import GENDERS
 from skel2mjcf.model_source import load_model
-from skel2mjcf.motion import read_motion
 from skel2mjcf.outputs import atomic_folder, is_complete, unique_names
 from skel2mjcf.tracking.controller import Gains
 from skel2mjcf.tracking.inputs import ClipListError, find_clips
@@ -69,6 +70,7 @@ class Job:
     force: bool
     planner: PlannerSettings | None = None
     consistent: bool = False
+    conversion: ConversionOptions = field(default_factory=ConversionOptions)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -129,6 +131,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help=f"MPC rollouts per replan ({PlannerSettings.samples})")  # fmt: skip
     parser.add_argument("--horizon", type=float, default=PlannerSettings.horizon,
                         help=f"MPC horizon in s ({PlannerSettings.horizon:g})")  # fmt: skip
+    add_conversion_arguments(parser, body=False)
     add_batch_arguments(parser, jobs_default=1)
 
 
@@ -187,6 +190,10 @@ def make_jobs(args: argparse.Namespace) -> list[Job]:
     if args.model_dir is not None and not Path(args.model_dir).is_dir():
         raise InputError(f"--model-dir {args.model_dir}: no such folder")
     betas = _betas(args.betas, len(clips))
+    try:
+        conversion = options_from_args(args, body=False)
+    except ValueError as exc:
+        raise InputError(str(exc)) from exc
     planner = None
     if args.planner == "sampling":
         if args.residual:
@@ -204,7 +211,7 @@ def make_jobs(args: argparse.Namespace) -> list[Job]:
         Job(str(clip), name, beta, args.gender, args.model_dir, mode,
             str(Path(args.out) / name / MODES[mode]), args.duration, args.strength,
             args.omega, args.toe_contact, args.balance, args.root_smoothing,
-            plot, args.video, args.force, planner, args.consistent)
+            plot, args.video, args.force, planner, args.consistent, conversion)
         for clip, name, beta in zip(clips, unique_names(clips), betas, strict=True)
         for mode in modes
     ]  # fmt: skip
@@ -220,11 +227,12 @@ def make_jobs(args: argparse.Namespace) -> list[Job]:
 
 @lru_cache(maxsize=4)
 def _built(betas: tuple[float, ...], gender: str, model_dir: str | None,
-           strength: float | None, visuals: bool):  # fmt: skip
+           strength: float | None, visuals: bool, mass: float | None = None):  # fmt: skip
     from skel2mjcf.mjcf import build
 
     model = load_model(model_dir, gender)
-    return build(np.array(betas), model=model, strength=strength, skin=visuals, bones=visuals)
+    return build(np.array(betas), model=model, strength=strength, skin=visuals, bones=visuals,
+                 mass=mass)  # fmt: skip
 
 
 def _print_now(line: str) -> None:
@@ -236,10 +244,10 @@ def run_job(job: Job) -> dict:
     from skel2mjcf.tracking.metrics import tracking_report, write_grf_csv
     from skel2mjcf.tracking.tracker import scene_model, track
 
-    clip = read_motion(job.clip_path)
+    clip, mass = load_clip_for_tracking(job.clip_path, job.conversion)
     gender = job.gender or clip.gender or "male"
     betas = job.betas if job.betas is not None else tuple(clip.subject_betas)
-    built = _built(betas, gender, job.model_dir, job.strength, job.video)
+    built = _built(betas, gender, job.model_dir, job.strength, job.video, mass)
     result = track(clip, built, residual=job.residual, gains=Gains(omega=job.omega),
                    duration=job.duration, toe_contact=job.toe_contact, balance=job.balance,
                    root_smoothing=job.root_smoothing, planner=job.planner,
@@ -247,6 +255,7 @@ def run_job(job: Job) -> dict:
     report = tracking_report(result)
     report["gender"] = gender
     report["betas"] = [float(b) for b in betas]
+    report["subject_mass_kg"] = mass
     out = Path(job.out_dir)
     with atomic_folder(out, force=job.force) as tmp:
         write_grf_csv(result, tmp / "grf.csv")

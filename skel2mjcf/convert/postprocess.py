@@ -1,0 +1,167 @@
+"""Clean-up of converted motions: low-pass filter, floor height, treadmill belt.
+
+* :func:`lowpass` — zero-lag Butterworth low-pass (``scipy.signal.butter`` 4th order,
+  run forwards and backwards by ``filtfilt``). The default cutoff, 6 Hz, is the usual
+  choice for gait kinematics (Winter, *Biomechanics and Motor Control of Human Movement*,
+  4th ed., 2009, ch. 2). It is applied to the file's coordinates before anything is
+  differentiated.
+* :func:`floor_offset` — the vertical shift that puts the feet on ``y = 0``. The lowest
+  foot skin point of each frame (pose correctives off, as MuJoCo has none) splits the
+  clip into steps (runs of at least ``MIN_STEP_S`` in which a foot is within
+  ``STEP_BAND`` of the clip's lowest point; flight phases of running and a swinging toe
+  brushing the band fall out); each step's lowest point is where that foot touched the
+  floor. The offset is the median of those step minima (steps cut by the clip's ends are
+  left out when at least three whole ones remain).
+* :func:`treadmill_guess` / :func:`add_belt` — a trial whose pelvis hardly travels while
+  the foot on the floor moves backwards is a treadmill trial; adding the belt speed along
+  the walking direction turns it into overground motion.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.signal import butter, filtfilt
+
+from skel2mjcf.model import SkelModel
+from skel2mjcf.motion.clip import MotionClip
+from skel2mjcf.motion.contact import foot_vertices
+from skel2mjcf.reference import SkelReference
+
+DEFAULT_CUTOFF_HZ = 6.0
+FILTER_ORDER = 4
+EDGE_PERIODS = 3.0
+#: Height band above the clip's lowest foot point in which a foot counts as down, m.
+STEP_BAND = 0.03
+#: Shortest stay of a foot in the band that counts as a step, s (stance lasts longer
+#: even in sprinting).
+MIN_STEP_S = 0.1
+#: Travel speed below which a clip may be a treadmill trial, m/s.
+TREADMILL_TRAVEL = 0.3
+#: Backward speed of the stance foot above which it is one, m/s.
+TREADMILL_FOOT = 0.4
+#: A foot is on the floor while its lowest point is within this of the floor, m.
+CONTACT_HEIGHT = 0.02
+_CHUNK = 256
+
+
+def lowpass(values: np.ndarray, fps: float, cutoff: float) -> np.ndarray:
+    """Zero-lag low-pass of ``values`` (N, ...) sampled at ``fps`` Hz along axis 0."""
+    if cutoff <= 0:
+        return np.asarray(values, dtype=np.float64)
+    if cutoff >= fps / 2:
+        raise ValueError(f"--lowpass {cutoff:g} Hz must be below half the frame rate ({fps:g})")
+    b, a = butter(FILTER_ORDER, cutoff / (fps / 2))
+    if len(values) <= 3 * max(len(a), len(b)):
+        return np.asarray(values, dtype=np.float64)
+    # Pad by odd reflection over EDGE_PERIODS periods of the cutoff (scipy's default of
+    # 15 samples is only 15 ms at 1 kHz, too short for the filter's transient to die out).
+    padlen = min(len(values) - 1, max(3 * max(len(a), len(b)), int(EDGE_PERIODS * fps / cutoff)))
+    return filtfilt(b, a, values, axis=0, padlen=padlen)
+
+
+def foot_heights(clip: MotionClip, model: SkelModel) -> np.ndarray:
+    """Per frame, the lowest skin point of each foot (N, 2, 3), right then left, m."""
+    reference = SkelReference(model)
+    feet = foot_vertices(model)
+    lowest = np.empty((clip.n_frames, 2, 3))
+    for start in range(0, clip.n_frames, _CHUNK):
+        rows = slice(start, start + _CHUNK)
+        verts = reference.forward(
+            clip.poses[rows], clip.frame_betas[rows], clip.trans[rows], pose_correctives=False,
+            skeleton_mesh=False,
+        ).skin_verts  # fmt: skip
+        for f, side in enumerate(("r", "l")):
+            foot = verts[:, feet[side]]
+            k = np.argmin(foot[..., 1], axis=1)
+            lowest[rows, f] = foot[np.arange(len(k)), k]
+    return lowest
+
+
+def step_minima(feet: np.ndarray, fps: float) -> np.ndarray:
+    """Lowest height of each step (see module doc) from :func:`foot_heights`' output."""
+    band = feet[..., 1].min() + STEP_BAND
+    shortest = max(2, round(MIN_STEP_S * fps))
+    whole, cut = [], []
+    for f in range(2):
+        height = feet[:, f, 1]
+        down = height < band
+        breaks = np.flatnonzero(np.diff(down.astype(int)) != 0) + 1
+        for run in np.split(np.arange(len(height)), breaks):
+            if down[run[0]] and len(run) >= shortest:
+                edge = run[0] == 0 or run[-1] == len(height) - 1
+                (cut if edge else whole).append(height[run].min())
+    return np.array(whole if len(whole) >= 3 else whole + cut)
+
+
+def floor_offset(clip: MotionClip, model: SkelModel, feet: np.ndarray | None = None) -> float:
+    """Height (m) to subtract from ``trans[:, 1]`` so that the stance foot touches y = 0."""
+    minima = step_minima(foot_heights(clip, model) if feet is None else feet, clip.fps)
+    if len(minima) == 0:  # no foot stays down long enough: the lowest point goes on y = 0
+        return float((foot_heights(clip, model) if feet is None else feet)[..., 1].min())
+    return float(np.median(minima))
+
+
+def walking_direction(clip: MotionClip, reference: SkelReference) -> np.ndarray:
+    """Mean horizontal facing direction of the pelvis (unit (3,), SKEL world)."""
+    out = reference.forward(clip.poses, clip.frame_betas, clip.trans, skin=False,
+                            skeleton_mesh=False)  # fmt: skip
+    lateral = out.joints[:, 6] - out.joints[:, 1]  # right hip → left hip (+X at rest)
+    forward = np.cross(lateral, [0.0, 1.0, 0.0])  # left × up = forward (+Z at rest)
+    forward = forward.mean(axis=0)
+    forward[1] = 0.0
+    return forward / np.linalg.norm(forward)
+
+
+@dataclass(frozen=True)
+class TreadmillGuess:
+    """Pelvis travel speed, stance-foot speed along the walking direction (m/s, + forward)
+    and whether that looks like a treadmill trial; ``foot_angle_deg`` is the angle between
+    the stance foot's motion and its heel-to-toe line reversed (0 = straight backwards)."""
+
+    travel_speed: float
+    stance_foot_speed: float
+    foot_angle_deg: float
+    likely: bool
+
+
+def treadmill_guess(
+    clip: MotionClip, model: SkelModel, feet: np.ndarray | None = None
+) -> TreadmillGuess:
+    """Look for a treadmill trial (see module doc). ``feet``: :func:`foot_heights` of the
+    clip, or of the same clip before a belt or floor shift (the lowest points stay the same
+    vertices)."""
+    reference = SkelReference(model)
+    direction = walking_direction(clip, reference)
+    travel = clip.trans[-1] - clip.trans[0]
+    travel_speed = float(abs(travel @ direction) / max(clip.duration, 1e-9))
+    feet = foot_heights(clip, model) if feet is None else feet
+    side = np.argmin(feet[..., 1], axis=1)  # the foot lowest in each frame, 0 = right
+    lowest = feet[np.arange(len(side)), side]
+    out = reference.forward(clip.poses, clip.frame_betas, clip.trans, skin=False,
+                            skeleton_mesh=False)  # fmt: skip
+    talus = np.where(side[:, None] == 0, out.joints[:, 3], out.joints[:, 8])
+    toes = np.where(side[:, None] == 0, out.joints[:, 5], out.joints[:, 10])
+    down = lowest[:, 1] - lowest[:, 1].min() < CONTACT_HEIGHT
+    velocity = np.gradient(talus, axis=0) * clip.fps
+    same = np.r_[side[1:] == side[:-1], False] & np.r_[False, side[1:] == side[:-1]]
+    stance = down & same
+    if stance.sum() < 3:
+        return TreadmillGuess(travel_speed, 0.0, float("nan"), False)
+    v = velocity[stance]
+    v[:, 1] = 0.0
+    foot_speed = float(np.mean(v @ direction))
+    heel_toe = toes[stance] - talus[stance]
+    heel_toe[:, 1] = 0.0
+    mean_v, mean_line = v.mean(axis=0), -heel_toe.mean(axis=0)
+    cos = mean_v @ mean_line / (np.linalg.norm(mean_v) * np.linalg.norm(mean_line) + 1e-12)
+    angle = float(np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))))
+    likely = travel_speed < TREADMILL_TRAVEL and -foot_speed > TREADMILL_FOOT
+    return TreadmillGuess(travel_speed, foot_speed, angle, likely)
+
+
+def add_belt(clip: MotionClip, speed: float, model: SkelModel) -> MotionClip:
+    """``clip`` with the belt's motion added: ``trans += speed · t · forward``."""
+    direction = walking_direction(clip, SkelReference(model))
+    return clip.replace(trans=clip.trans + speed * clip.times[:, None] * direction[None])
