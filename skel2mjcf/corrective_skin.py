@@ -2,7 +2,7 @@
 
 MuJoCo's ``<skin>`` is plain linear blend skinning of its bind-pose vertices
 (``MjModel.skin_vert``, the model's rest pose in the MuJoCo world, ``SKEL_TO_MUJOCO · v``).
-SKEL blends ``v_pd = v_shaped + pose_offsets(q)`` instead (SKEL_MATH.md 4.7-4.8). Writing
+SKEL blends ``v_pd = v_shaped + pose_offsets(q)`` instead (skel2mjcf/SKEL_MATH.md §4.7–4.8). Writing
 ``SKEL_TO_MUJOCO · v_pd`` for the current pose into ``skin_vert`` before MuJoCo updates the
 scene makes MuJoCo's skin exactly SKEL's skin, correctives included (float32 round-off).
 ``skin_vert`` is read on every ``mjv_updateScene``, so this works in any viewer loop::

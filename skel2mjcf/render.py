@@ -66,18 +66,30 @@ def _frame_camera(
     return camera
 
 
+def check_gl_backend() -> None:
+    """Create and free a 1×1 OpenGL context; raises :class:`RenderUnavailable` when none can
+    be created (backend library missing or unloadable, no display device, bad MUJOCO_GL).
+    Any other error is not a missing backend and propagates."""
+    context_type = getattr(mujoco, "GLContext", None)
+    try:
+        if context_type is None:
+            raise ImportError("this mujoco build has no GLContext")
+        context = context_type(1, 1)
+    except (ImportError, OSError, RuntimeError) as exc:
+        raise RenderUnavailable(
+            f"no OpenGL backend for offscreen rendering ({exc}); set MUJOCO_GL=egl "
+            "(Debian: libegl1 libgl1-mesa-dri) or MUJOCO_GL=osmesa (libosmesa6)"
+        ) from exc
+    context.free()
+
+
 def offscreen_renderer(model: mujoco.MjModel, width: int, height: int) -> mujoco.Renderer:
     """A ``mujoco.Renderer`` of ``width`` × ``height`` pixels (the model's offscreen buffer
     is enlarged to fit); raises :class:`RenderUnavailable` when no GL backend loads."""
     model.vis.global_.offwidth = max(model.vis.global_.offwidth, width)
     model.vis.global_.offheight = max(model.vis.global_.offheight, height)
-    try:
-        return mujoco.Renderer(model, height=height, width=width)
-    except Exception as exc:  # the GL backends raise assorted error types
-        raise RenderUnavailable(
-            f"no OpenGL backend for offscreen rendering ({exc}); set MUJOCO_GL=egl "
-            "(Debian: libegl1 libgl1-mesa-dri) or MUJOCO_GL=osmesa (libosmesa6)"
-        ) from exc
+    check_gl_backend()
+    return mujoco.Renderer(model, height=height, width=width)
 
 
 def render_qpos(
@@ -98,8 +110,7 @@ def render_qpos(
     whose sizes should compare; by default each picture frames its body. ``skin`` (for
     this ``model``) shows SKEL's skin with its pose correctives instead of plain LBS.
     """
-    model.vis.headlight.ambient[:] = HEADLIGHT_AMBIENT
-    model.vis.headlight.diffuse[:] = HEADLIGHT_DIFFUSE
+    light_for_pictures(model)
     if show == "both":
         model.skin_rgba[:, 3] = np.where(
             model.skin_group == SKIN_GROUP, TRANSLUCENT_SKIN_ALPHA, model.skin_rgba[:, 3]
@@ -118,14 +129,25 @@ def render_qpos(
             for v, view in enumerate(views):
                 camera = _frame_camera(model, data, view, distance)
                 renderer.update_scene(data, camera=camera, scene_option=option)
-                colour = renderer.render()
-                renderer.enable_depth_rendering()
-                depth = renderer.render()
-                renderer.disable_depth_rendering()
-                empty = depth >= depth.max()  # nothing drawn: paint a light background
-                colour[empty] = int(255 * BACKGROUND_GREY)
-                images[p, v] = colour
+                images[p, v] = render_on_light_background(renderer)
     return images
+
+
+def light_for_pictures(model: mujoco.MjModel) -> None:
+    """Brighten the headlight of ``model`` (modified in place) so bodies read clearly."""
+    model.vis.headlight.ambient[:] = HEADLIGHT_AMBIENT
+    model.vis.headlight.diffuse[:] = HEADLIGHT_DIFFUSE
+
+
+def render_on_light_background(renderer: mujoco.Renderer) -> np.ndarray:
+    """Render the renderer's current scene, with pixels where nothing was drawn painted
+    light grey (:data:`BACKGROUND_GREY`): (H, W, 3) uint8."""
+    colour = renderer.render()
+    renderer.enable_depth_rendering()
+    depth = renderer.render()
+    renderer.disable_depth_rendering()
+    colour[depth >= depth.max()] = int(255 * BACKGROUND_GREY)
+    return colour
 
 
 def tile(images: np.ndarray) -> np.ndarray:

@@ -8,10 +8,11 @@ import pytest
 from built_models import built
 from dm_control import composer, mjcf
 from dm_control.locomotion.arenas import floors
+from floor_gap import floor_gap
 
 from skel2mjcf.dm_control import SkelWalker, make_environment
 from skel2mjcf.dm_control.walker import TOUCH_BODIES
-from skel2mjcf.mjcf.scene import lowest_collision_z
+from skel2mjcf.render import RenderUnavailable, check_gl_backend
 from skel2mjcf.skeleton import DOF_NAMES, DOF_RANGES, JOINT_NAMES
 
 
@@ -89,8 +90,11 @@ def test_upright_pose_stands_on_the_floor_facing_plus_x(model) -> None:
     walker, physics = _attached(model)
     with physics.reset_context():
         walker.reinitialize_pose(physics, np.random.RandomState(0))
-    qpos = walker.standing_qpos()
-    assert abs(lowest_collision_z(walker.kinematic_model, qpos)) < 1e-9
+    # on the floor by MuJoCo's own narrow phase: the nearest colliding geom touches the plane
+    physics.forward()
+    m, d = physics.model.ptr, physics.data.ptr
+    plane = next(g for g in range(m.ngeom) if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_PLANE)
+    assert abs(floor_gap(m, d, plane)) < 1e-9
     forward = np.reshape(physics.bind(walker.root_body).xmat, (3, 3))[:, 2]  # SKEL +z
     up = np.reshape(physics.bind(walker.torso).xmat, (3, 3))[:, 1]  # SKEL +y
     np.testing.assert_allclose(forward, [1.0, 0.0, 0.0], atol=1e-9)
@@ -149,9 +153,9 @@ def test_hinge_dynamics_option(model) -> None:
 
 def test_egocentric_camera_looks_ahead(model) -> None:
     try:
-        mujoco.GLContext(8, 8).make_current()
-    except Exception as exc:  # any failure means no usable OpenGL backend
-        pytest.skip(f"no OpenGL backend (MUJOCO_GL=egl or osmesa needed): {exc}")
+        check_gl_backend()
+    except RenderUnavailable as exc:
+        pytest.skip(str(exc))
     env = make_environment("corridor", SkelWalker(built=model), random_state=0,
                            egocentric_camera=True)  # fmt: skip
     pixels = env.reset().observation["walker/egocentric_camera"].astype(float)

@@ -8,11 +8,12 @@ import pytest
 from built_models import built
 from scipy.spatial.transform import Rotation
 
-from skel2mjcf.mapping import MappingInputError, PoseMapping
+from skel2mjcf.mapping import PoseMapping
 from skel2mjcf.mjcf.kinematic_tree import SKEL_TO_MUJOCO, add_kinematic_tree
 from skel2mjcf.reference import axis_angle_rotation
 from skel2mjcf.report import random_poses
 from skel2mjcf.skeleton import DOF_JOINT, JOINT_NAMES, NUM_DOFS
+from skel2mjcf.validation import InputError
 
 
 @pytest.mark.parametrize("root", ["free", "fixed"])
@@ -43,17 +44,39 @@ def test_free_root_pose() -> None:
     np.testing.assert_allclose(qpos[:, :3], (mapping.root_joint + trans) @ SKEL_TO_MUJOCO.T)
 
 
+def _tree(joints: np.ndarray, axes: np.ndarray, root: str) -> mujoco.MjModel:
+    """A bare kinematic tree (unit masses) at rest joints ``joints`` with DOF axes ``axes``."""
+    spec = mujoco.MjSpec()
+    tree = add_kinematic_tree(spec, joints, axes, root=root)
+    for body in tree.bodies + list(tree.offset_bodies.values()):
+        body.mass, body.ipos, body.inertia = 1.0, [0.0, 0.0, 0.0], [0.01] * 3
+    return spec.compile()
+
+
+@pytest.mark.parametrize(("skew", "refused"), [(0.0, False), (1e-4, False), (0.05, True)])
+def test_pelvis_axes_far_from_orthonormal_are_refused(skew: float, refused: bool) -> None:
+    """A free root needs the pelvis axes' directions orthonormal (their lengths may differ):
+    within the tolerance 1e-3 they are accepted, a 3° skew is refused."""
+    axes = Rotation.random(NUM_DOFS, random_state=6).apply([0.0, 0.0, 1.0])
+    axes[:3] = Rotation.random(random_state=2).as_matrix() * [[1.4], [0.7], [1.1]]
+    axes[1] += skew * axes[0] / 1.4
+    joints = np.random.default_rng(5).normal(scale=0.2, size=(len(JOINT_NAMES), 3))
+    model = _tree(joints, axes, "free")
+    if refused:
+        with pytest.raises(ValueError, match="far from orthonormal"):
+            PoseMapping.from_model(model, "free", axes, joints[0], [])
+    else:
+        mapping = PoseMapping.from_model(model, "free", axes, joints[0], [])
+        assert mapping.free_adr == 0 and np.all(mapping.hinge_adr[:3] == -1)
+
+
 def test_non_unit_axes_scale_the_hinge_angle() -> None:
     """SKEL rotates by q·|a| about a/|a|: with axes of norm ≠ 1 the mapping and ranges scale."""
     rng = np.random.default_rng(4)
     axes = Rotation.random(NUM_DOFS, random_state=4).apply([0.0, 0.0, 1.0])
     axes *= rng.uniform(0.5, 1.5, size=(NUM_DOFS, 1))
     joints = rng.normal(scale=0.2, size=(len(JOINT_NAMES), 3))
-    spec = mujoco.MjSpec()
-    tree = add_kinematic_tree(spec, joints, axes, root="fixed")
-    for body in tree.bodies + list(tree.offset_bodies.values()):
-        body.mass, body.ipos, body.inertia = 1.0, [0.0, 0.0, 0.0], [0.01] * 3
-    model = spec.compile()
+    model = _tree(joints, axes, "fixed")
     mapping = PoseMapping.from_model(model, "fixed", axes, joints[0], [])
     poses = rng.uniform(-1.0, 1.0, size=(3, NUM_DOFS))
     data = mujoco.MjData(model)
@@ -67,18 +90,33 @@ def test_non_unit_axes_scale_the_hinge_angle() -> None:
             # body world rotation = Rx90·G: parentᵀ·child is the SKEL local rotation
             local = parent.T @ data.xmat[body.id].reshape(3, 3)
             np.testing.assert_allclose(local, axis_angle_rotation(axes[dof], pose[dof]), atol=1e-12)
-    np.testing.assert_allclose(mapping.skel_from_qpos(mapping.qpos_from_skel(poses))[0], poses)
+    back, back_trans = mapping.skel_from_qpos(mapping.qpos_from_skel(poses, np.ones((3, 3))))
+    np.testing.assert_allclose(back, poses, atol=1e-12)
+    # a fixed root pins the pelvis at its rest place: trans is ignored, and read back as 0
+    np.testing.assert_allclose(back_trans, 0.0, atol=1e-12)
+    assert mapping.fixed_trans.shape == (3,)
 
 
-def test_input_errors() -> None:
-    mapping = built("male", "zero").mapping
-    with pytest.raises(MappingInputError, match="poses"):
-        mapping.qpos_from_skel(np.zeros((2, 45)))
-    with pytest.raises(MappingInputError, match="NaN"):
-        mapping.qpos_from_skel(np.full((1, 46), np.nan))
-    with pytest.raises(MappingInputError, match="rows"):
-        mapping.qpos_from_skel(np.zeros((2, 46)), np.zeros((3, 3)))
-    with pytest.raises(MappingInputError, match="qpos"):
+@pytest.mark.parametrize("root", ["fixed", "free"])
+def test_input_errors(root: str) -> None:
+    rng = np.random.default_rng(8)
+    axes = np.tile(np.eye(3), (16, 1))[:NUM_DOFS]
+    joints = rng.normal(scale=0.2, size=(len(JOINT_NAMES), 3))
+    mapping = PoseMapping.from_model(_tree(joints, axes, root), root, axes, joints[0], [])
+    for bad, message in (
+        (np.zeros((2, 45)), r"poses must have shape \(B, 46\)"),
+        (np.full((1, 46), np.nan), "poses contains NaN"),
+    ):
+        with pytest.raises(InputError, match=message):
+            mapping.qpos_from_skel(bad)
+    for bad, message in (
+        (np.zeros((3, 3)), "trans has 3 rows but poses have 2"),
+        (np.zeros((2, 4)), r"trans must have shape \(B, 3\)"),
+        (np.full((2, 3), np.inf), "trans contains NaN"),
+    ):
+        with pytest.raises(InputError, match=message):
+            mapping.qpos_from_skel(np.zeros((2, 46)), bad)
+    with pytest.raises(InputError, match=rf"qpos must have shape \(B, {mapping.nq}\)"):
         mapping.skel_from_qpos(np.zeros((1, mapping.nq + 1)))
 
 
@@ -93,10 +131,16 @@ def test_pelvis_angles_for_nearly_orthonormal_axes(skew: float) -> None:
     axes[:3] *= [[1.0], [1.0 + 1e-6], [0.999]]
     mapping = PoseMapping(
         nq=7, root="free", hinge_adr=np.full(NUM_DOFS, -1),
-        hinge_scale=np.linalg.norm(axes, axis=1), dof_axes=axes, root_joint=np.zeros(3),
+        hinge_scale=np.linalg.norm(axes, axis=1), dof_axes=axes, root_joint=rng.normal(size=3),
         free_adr=0, slides=(), slide_adr=np.zeros(0, dtype=int), fixed_trans=np.zeros(3),
     )  # fmt: skip
     poses = np.zeros((300, NUM_DOFS))
     poses[:, :3] = rng.uniform(-1.0, 1.0, size=(300, 3)) * 0.999 * np.pi / 2
-    back, _ = mapping.skel_from_qpos(mapping.qpos_from_skel(poses))
+    trans = rng.normal(size=(300, 3))
+    qpos = mapping.qpos_from_skel(poses, trans)
+    back, back_trans = mapping.skel_from_qpos(qpos)
     np.testing.assert_allclose(back[:, :3], poses[:, :3], atol=1e-11, rtol=0)
+    np.testing.assert_allclose(back_trans, trans, atol=1e-12, rtol=0)
+    # the free joint holds the pelvis centre J_0 + trans, turned into MuJoCo's Z-up world
+    np.testing.assert_allclose(qpos[:, :3], (mapping.root_joint + trans) @ SKEL_TO_MUJOCO.T)
+    np.testing.assert_allclose(np.linalg.norm(qpos[:, 3:7], axis=1), 1.0, atol=1e-12)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import scipy.sparse
+import skel_by_hand
 import trimesh
 
 from skel2mjcf.model import REQUIRED_KEYS, SPARSE_KEYS, model_from_dict
@@ -81,14 +82,18 @@ def test_written_files_load_back(written):
         assert np.array_equal(model.skin_template_v, raw["skin_template_v"])
         assert np.array_equal(model.J_regressor_osim, raw["J_regressor_osim"].toarray())
         bones = trimesh.load(out / f"{gender}_bones.obj", process=False)
-        aligned = SkelReference(model).aligned_skeleton(np.zeros(10))[0]
-        assert np.abs(bones.vertices - aligned).max() < 1e-6  # the OBJ is the T pose, β = 0
+        # the OBJ is the T pose at β = 0, as the second implementation computes it
+        aligned = skel_by_hand.forward(raw, np.zeros(46), np.zeros(10), np.zeros(3))
+        assert np.abs(bones.vertices - aligned["aligned_skeleton"]).max() < 1e-6
 
 
 @pytest.mark.parametrize("gender", ["male", "female"])
 def test_body_models_reads_the_written_file_and_agrees(written, gender):
     """An independent SKEL implementation reading the file poses it like the reference."""
-    skel_numpy = pytest.importorskip("body_models.skel.numpy")
+    skel_numpy = pytest.importorskip(
+        "body_models.skel.numpy",
+        reason="body-models is not installed (pip install skel2mjcf[compare])",
+    )
     out, _ = written
     other = skel_numpy.SKEL(model_path=out / f"skel_{gender}.pkl", gender=gender)
     reference = SkelReference(load_model(out / f"skel_{gender}.pkl", gender))
@@ -100,4 +105,4 @@ def test_body_models_reads_the_written_file_and_agrees(written, gender):
     body = np.concatenate([poses[:, :23], poses[:, 26:]], axis=1).astype(np.float32)
     head = poses[:, 23:26].astype(np.float32)
     skin = np.asarray(other.forward_vertices(body, head, shape=betas.astype(np.float32)))
-    assert np.abs(skin - expected.skin_verts).max() < 1e-5
+    assert np.abs(skin - expected.skin_verts).max() < 6e-7  # README: 3.2e-7 m (float32)

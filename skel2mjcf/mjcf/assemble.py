@@ -33,6 +33,7 @@ from skel2mjcf.mjcf.skin import BODY_SKIN_NAME, add_lbs_skin
 from skel2mjcf.model import SkelModel
 from skel2mjcf.reference import SkelReference
 from skel2mjcf.skeleton import DOF_NAMES, DOF_RANGES, NUM_BETAS
+from skel2mjcf.validation import finite_array
 
 if TYPE_CHECKING:
     from skel2mjcf.report import MatchReport
@@ -110,6 +111,7 @@ class BuiltModel:
     couplings: list[CouplingFit]
     bone_split: BoneSplit | None
     inertias: list[SegmentInertia] = field(default_factory=list)
+    report: MatchReport | None = None  # set by skel2mjcf.match_report(built)
 
     @property
     def gender(self) -> str:
@@ -139,10 +141,11 @@ class BuiltModel:
         report: MatchReport | None = None,
     ) -> Path:
         """Write the model folder ``<directory>/<name>/`` (MJCF, mesh assets, scene.xml,
-        README, model.json with ``report`` when given); ``name`` defaults to the model name.
-        Returns the folder."""
+        README, model.json with ``report``, by default the match report last computed for
+        this model, if any); ``name`` defaults to the model name. Returns the folder."""
         from skel2mjcf.write import write_model_folder
 
+        report = report if report is not None else self.report
         return write_model_folder(
             self,
             directory,
@@ -195,18 +198,6 @@ def _set_inertias(tree: KinematicTree, inertias: list[SegmentInertia], joints: n
         body.inertia = [OFFSET_BODY_INERTIA] * 3
 
 
-def _check_betas(betas: np.ndarray) -> np.ndarray:
-    try:
-        array = np.asarray(betas, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"betas must be numeric: {exc}") from exc
-    if array.shape != (NUM_BETAS,):
-        raise ValueError(f"betas must have shape ({NUM_BETAS},), got {array.shape}")
-    if not np.all(np.isfinite(array)):
-        raise ValueError("betas contains NaN or Inf")
-    return array
-
-
 def stand_poses() -> np.ndarray:
     """A SKEL pose (46,) inside every joint range: the rest pose clipped to the ranges."""
     return np.clip(np.zeros(len(DOF_NAMES)), DOF_RANGES[:, 0], DOF_RANGES[:, 1])
@@ -226,7 +217,7 @@ def build(betas: np.ndarray, model: SkelModel, **options: object) -> BuiltModel:
         opts = BuildOptions(**options)  # type: ignore[arg-type]
     except TypeError as exc:
         raise TypeError(f"build(): {exc}") from exc
-    betas = _check_betas(betas)
+    betas = finite_array("betas", betas, (NUM_BETAS,))
     ref = SkelReference(model)
     joints = ref.rest_joints(betas)[0]
     dof_axes = ref.dof_axes(betas)[0]

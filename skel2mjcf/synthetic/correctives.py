@@ -7,7 +7,7 @@ smooth union is the posed skin. For sampled angles of each corrected joint (each
 over its range, plus random combinations of the joint's DOFs; every other joint at rest),
 the LBS vertices near the joint are projected onto that posed surface, and the offsets,
 taken back to the rest frame, are fitted by least squares as linear functions of the
-joint's 9 pose features ``R - I``. That is SKEL's ``posedirs`` layout (SKEL_MATH.md 4.7):
+joint's 9 pose features ``R - I``. That is SKEL's ``posedirs`` layout (skel2mjcf/SKEL_MATH.md §4.7):
 one block of 9 columns per corrected joint, zero for every other joint and vertex.
 
 Offsets are in the SKEL rest frame, metres; the fit is at β = 0 (``posedirs`` do not

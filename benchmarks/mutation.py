@@ -1,0 +1,211 @@
+"""Mutation testing of the core math modules with mutmut: how many small code changes the
+tests notice.
+
+For each module, a copy of the checkout is made under ``--workdir`` and mutmut mutates only
+that module, running only the fast tests that exercise it (mutmut further narrows them to
+the tests that reach the mutated function). Prints one table row per module: mutants,
+killed (a test failed or timed out), survived, and the kill rate; ``--survivors`` also
+lists the surviving mutants (``mutmut show NAME`` in the module's folder shows the diff).
+
+Each mutant runs in a process forked from the one that ran the clean test run; the tests'
+``conftest.py`` clears every cached model at the start of each session, so no mutant hides
+behind a model the unmutated code built.
+
+    nice -n 10 python benchmarks/mutation.py                 # every module
+    nice -n 10 python benchmarks/mutation.py --only mapping  # one module
+    python benchmarks/mutation.py --report                   # table of the last runs
+
+Needs the ``dev`` extra (``pip install -e ".[dev]"``). Slow: minutes per module.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+#: module -> the fast tests that check it: none builds a full model (a build per mutant would
+#: take hours on two cores), so code that only runs while building is checked elsewhere.
+MODULES: dict[str, tuple[str, ...]] = {
+    "skel2mjcf/reference.py": (
+        "tests/test_reference.py",
+        "tests/test_reference_by_hand.py",
+        "tests/test_reference_body_models.py",
+    ),
+    "skel2mjcf/mapping.py": (
+        "tests/test_mapping_roundtrip.py::test_non_unit_axes_scale_the_hinge_angle",
+        "tests/test_mapping_roundtrip.py::test_pelvis_axes_far_from_orthonormal_are_refused",
+        "tests/test_mapping_roundtrip.py::test_pelvis_angles_for_nearly_orthonormal_axes",
+        "tests/test_mapping_roundtrip.py::test_input_errors",
+    ),
+    "skel2mjcf/mjcf/couplings.py": (
+        "tests/test_build_couplings.py::test_slides_sum_to_the_reference_offsets",
+        "tests/test_build_couplings.py::test_quartic_fit_of_each_slide",
+    ),
+    "skel2mjcf/mjcf/skin.py": ("tests/test_skin_binding.py",),
+}
+
+
+def _copy_checkout(target: Path) -> None:
+    """Tracked and untracked-but-not-ignored files of the checkout, copied to ``target``."""
+    listed = subprocess.run(
+        ["git", "ls-files", "--cached", "--others", "--exclude-standard"],
+        cwd=ROOT, check=True, capture_output=True, text=True,
+    ).stdout.split()  # fmt: skip
+    if target.exists():
+        shutil.rmtree(target)
+    for name in listed:
+        source = ROOT / name
+        if source.is_file():
+            (target / name).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(source, target / name)
+
+
+def _configure(target: Path, module: str, tests: tuple[str, ...]) -> None:
+    """Write ``target/pyproject.toml``: the checkout's, plus mutmut's settings for ``module``."""
+    config = "\n".join(
+        [
+            "",
+            "[tool.mutmut]",
+            'source_paths = ["skel2mjcf/"]',
+            f"only_mutate = [{json.dumps(module)}]",
+            f"pytest_add_cli_args_test_selection = {json.dumps(list(tests))}",
+            'pytest_add_cli_args = ["-p", "no:cacheprovider"]',
+            "",
+        ]
+    )
+    base = (ROOT / "pyproject.toml").read_text(encoding="utf-8")
+    (target / "pyproject.toml").write_text(base + config, encoding="utf-8")
+
+
+def _folder(workdir: Path, module: str) -> Path:
+    return workdir / Path(module).with_suffix("").as_posix().replace("/", "__")
+
+
+def run_module(workdir: Path, module: str, max_children: int) -> float:
+    """Mutate ``module`` in a fresh copy; returns the wall time in seconds."""
+    target = _folder(workdir, module)
+    _copy_checkout(target)
+    _configure(target, module, MODULES[module])
+    start = time.perf_counter()
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", PYTHONPATH="")
+    with open(target / "mutmut.log", "w", encoding="utf-8") as log:
+        subprocess.run(
+            ["mutmut", "run", "--max-children", str(max_children)],
+            cwd=target, env=env, stdout=log, stderr=subprocess.STDOUT, check=False,
+        )  # fmt: skip
+    return time.perf_counter() - start
+
+
+def statuses(workdir: Path, module: str) -> dict[str, str]:
+    """Mutant name -> mutmut status of the last run on ``module`` (empty if none ran)."""
+    target = _folder(workdir, module)
+    if not (target / "mutants").is_dir():
+        return {}
+    out = subprocess.run(
+        ["mutmut", "results", "--all", "true"],
+        cwd=target, check=True, capture_output=True, text=True,
+        env=dict(os.environ, PYTHONPATH=""),
+    ).stdout  # fmt: skip
+    found = {}
+    for line in out.splitlines():
+        name, _, status = line.strip().rpartition(": ")
+        if name:
+            found[name] = status
+    return found
+
+
+#: Survivors whose change cannot alter a result: (regex on the mutated line, why).
+EQUIVALENT = (
+    (r"errstate\(", "floating-point warning settings only"),
+    (r"chunk|_BLEND_CHUNK_BYTES", "chunk size of the blending: memory, not values"),
+    (r"reshape\(.*-2\b", "numpy infers any negative size, as for -1"),
+    (
+        r"dtype=None|np\.asarray\(\w+, \)",
+        "float32 input, promoted exactly by the float64 math after",
+    ),
+    (r"np\.where\(theta > 0\.0, theta, 2\.0\)", "the axis vector is 0 there: any divisor gives 0"),
+    (r"range\(0, batch, \)", "chunks of one frame overlap but give the same values"),
+    (r"norm\(self\._apose_trans, axis=\+1\)", "a 2-D array: axis +1 is axis -1"),
+    (r"einsum\(\"[A-Z,>-]+\"", "the same einsum subscripts in capitals"),
+    (r"nan_to_num\(rot, \)", "nan=0.0 is the default"),
+    (r"- _EPS_ALIGN", "only s² is used: ±ε give the same result"),
+    (r"strict=(None|False)", "zip of equal-length sequences"),
+    (r"stacklevel=", "where a warning points, not what it says"),
+)
+
+
+def _change(target: Path, name: str) -> str:
+    """The mutated line(s) of mutant ``name`` (``+`` lines of ``mutmut show``)."""
+    shown = subprocess.run(
+        ["mutmut", "show", name], cwd=target, capture_output=True, text=True,
+        env=dict(os.environ, PYTHONPATH=""), check=False,
+    ).stdout  # fmt: skip
+    return " | ".join(
+        line[1:].strip() for line in shown.splitlines() if line.startswith("+ ") or
+        (line.startswith("+") and not line.startswith("+++"))
+    )  # fmt: skip
+
+
+def survivor_table(workdir: Path, modules: list[str]) -> None:
+    """Each surviving mutant's change, and why it is equivalent where a pattern says so."""
+    print("\n| survivor | change | equivalent because |\n|---|---|---|")
+    for module in modules:
+        target = _folder(workdir, module)
+        for name, status in statuses(workdir, module).items():
+            if status != "survived":
+                continue
+            change = _change(target, name)
+            why = next((w for pattern, w in EQUIVALENT if re.search(pattern, change)), "")
+            short = name.rsplit(".", 1)[-1]
+            print(f"| {short} | `{change.replace('|', '/')}` | {why} |")
+
+
+def report(workdir: Path, modules: list[str], survivors: bool) -> int:
+    """Print the kill-rate table; returns the number of modules without results."""
+    print(f"| module | mutants | killed | survived | other | kill rate |\n|{'---|' * 6}")
+    missing = 0
+    for module in modules:
+        found = statuses(workdir, module)
+        if not found:
+            print(f"| {module} | not run | | | | |")
+            missing += 1
+            continue
+        killed = sum(s in ("killed", "timeout") for s in found.values())
+        survived = sum(s == "survived" for s in found.values())
+        other = len(found) - killed - survived
+        rate = 100.0 * killed / max(1, killed + survived)
+        print(f"| {module} | {len(found)} | {killed} | {survived} | {other} | {rate:.1f} % |")
+    if survivors:
+        survivor_table(workdir, modules)
+    return missing
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--only", action="append", default=[], metavar="NAME",
+                        help="mutate only the modules whose path contains NAME")  # fmt: skip
+    parser.add_argument("--workdir", type=Path, default=Path("/tmp/skel2mjcf-mutation"),
+                        help="where the copies and mutmut's results go")  # fmt: skip
+    parser.add_argument("--max-children", type=int, default=1, help="parallel mutmut workers")
+    parser.add_argument("--report", action="store_true", help="only print the last results")
+    parser.add_argument("--survivors", action="store_true", help="list surviving mutants")
+    args = parser.parse_args(argv)
+    modules = [m for m in MODULES if not args.only or any(n in m for n in args.only)]
+    if not args.report:
+        for module in modules:
+            seconds = run_module(args.workdir, module, args.max_children)
+            print(f"{module}: mutmut ran {seconds:.0f} s", file=sys.stderr)
+    return 1 if report(args.workdir, modules, args.survivors) else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
