@@ -325,6 +325,7 @@ class SkelOutput:
     joint_transforms: np.ndarray  # (B, 24, 4, 4)
     local_rotations: np.ndarray  # (B, 24, 3, 3)
     rest_joints: np.ndarray  # (B, 24, 3)
+    v_shaped: np.ndarray | None  # (B, 6890, 3)
     skin_verts: np.ndarray | None  # (B, 6890, 3)
     skel_verts: np.ndarray | None  # (B, Nk, 3)
 
@@ -635,8 +636,10 @@ class SkelReference:
             glob_rot, glob_pos - np.einsum("bjxy,bjy->bjx", glob_rot, rest_joints)
         )
 
-        skin_verts = skel_verts = None
+        v_shaped = skin_verts = skel_verts = None
         if skin:
+            shaped = self._shaped_soa(betas)
+            v_shaped = np.broadcast_to(shaped, (batch, 3, NUM_SKIN_VERTS)).transpose(0, 2, 1)
             features = self._used_features(rot) if pose_correctives else None
             skin = self._skin_soa(betas, features, skinning)
             skin += trans[:, :, None]
@@ -652,6 +655,7 @@ class SkelReference:
             joint_transforms=glob,
             local_rotations=rot,
             rest_joints=rest_joints,
+            v_shaped=v_shaped,
             skin_verts=skin_verts,
             skel_verts=skel_verts,
         )

@@ -7,9 +7,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import skel_by_hand
 import trimesh
 from random_model import random_model_dict
-from test_reference import slow_forward
 
 from skel2mjcf.cli import main
 from skel2mjcf.model import model_from_dict, write_model_file
@@ -39,8 +39,8 @@ def _clip(path: Path, betas: np.ndarray, gender: str | None, seed: int = 0) -> P
 
 def test_export_matches_independent_skel_with_correctives(tmp_path: Path) -> None:
     """A random-layout SKEL-format file with non-zero posedirs, female: each exported skin
-    equals a loop-based SKEL implementation with correctives on: 2.3e-7 m measured (MuJoCo
-    skins are float32), asserted at 1e-6 m (the target is 1e-5 m)."""
+    equals an independent SKEL implementation (tests/skel_by_hand.py) with correctives on:
+    2.3e-7 m measured (MuJoCo skins are float32), asserted at 1e-6 m (target 1e-5 m)."""
     raw = random_model_dict(seed=7)
     model_dir = tmp_path / "models"
     model_dir.mkdir()
@@ -57,7 +57,7 @@ def test_export_matches_independent_skel_with_correctives(tmp_path: Path) -> Non
     with np.load(clip) as data:
         poses, trans = data["poses"], data["trans"]
     for frame, path in enumerate(files):
-        expected = slow_forward(model, poses[frame], betas, trans[frame])["skin_verts"]
+        expected = skel_by_hand.forward(raw, poses[frame], betas, trans[frame])["skin_verts"]
         got, faces = _obj(path)
         np.testing.assert_array_equal(faces, model.skin_template_f)
         assert got.shape == expected.shape

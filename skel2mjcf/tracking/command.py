@@ -276,7 +276,6 @@ def run_job(job: Job) -> dict:
         simulated = MotionClip(poses, trans, np.array(betas), 1.0 / result.dt, gender,
                                f"simulated tracking of {job.clip_path}")  # fmt: skip
         write_skel_motion(simulated, tmp / "simulated.npz")
-        report["simulated_motion"] = str(out / "simulated.npz")
         if job.plot:
             from skel2mjcf.tracking.plot import plot_reports
 
