@@ -45,6 +45,9 @@ MODULES: dict[str, tuple[str, ...]] = {
         "tests/test_mapping_roundtrip.py::test_pelvis_axes_far_from_orthonormal_are_refused",
         "tests/test_mapping_roundtrip.py::test_pelvis_angles_for_nearly_orthonormal_axes",
         "tests/test_mapping_roundtrip.py::test_input_errors",
+        "tests/test_mapping_roundtrip.py::test_free_root_poses_every_body",
+        "tests/test_mapping_roundtrip.py::test_lifted_fixed_root_is_read_as_trans",
+        "tests/test_mapping_roundtrip.py::test_coupled_slides_take_their_exact_values",
     ),
     "skel2mjcf/mjcf/couplings.py": (
         "tests/test_build_couplings.py::test_slides_sum_to_the_reference_offsets",
@@ -125,6 +128,10 @@ def statuses(workdir: Path, module: str) -> dict[str, str]:
 
 #: Survivors whose change cannot alter a result: (regex on the mutated line, why).
 EQUIVALENT = (
+    (
+        r"slide_adr = np\.array\(.*(dtype=None|, )\)$",
+        "a list of ints makes an int array (an empty one is only zipped)",
+    ),
     (r"errstate\(", "floating-point warning settings only"),
     (r"chunk|_BLEND_CHUNK_BYTES", "chunk size of the blending: memory, not values"),
     (r"reshape\(.*-2\b", "numpy infers any negative size, as for -1"),
@@ -134,11 +141,22 @@ EQUIVALENT = (
     ),
     (r"np\.where\(theta > 0\.0, theta, 2\.0\)", "the axis vector is 0 there: any divisor gives 0"),
     (r"range\(0, batch, \)", "chunks of one frame overlap but give the same values"),
-    (r"norm\(self\._apose_trans, axis=\+1\)", "a 2-D array: axis +1 is axis -1"),
+    (r"norm\([\w.]+, axis=\+1", "a 2-D array: axis +1 is axis -1"),
     (r"einsum\(\"[A-Z,>-]+\"", "the same einsum subscripts in capitals"),
     (r"nan_to_num\(rot, \)", "nan=0.0 is the default"),
     (r"- _EPS_ALIGN", "only s² is used: ±ε give the same result"),
-    (r"strict=(None|False)", "zip of equal-length sequences"),
+    (
+        r"strict=(None|False)|zip\(self\.slides, self\.slide_adr, \)",
+        "zip of equal-length sequences",
+    ),
+    (r'root == "free" else (\+1|-2)$', "the free joint's address is read only with a free root"),
+    (r"gram - np\.eye\(3\)\)\) >= ", "differs only at a deviation of exactly the tolerance"),
+    (
+        r"^hinges = None$",
+        "hinge_adr is -1 only for a free root's pelvis DOFs; their writes to the last column "
+        "are overwritten, by the DOF or slide there (forward) or by the Euler angles (inverse)",
+    ),
+    (r"adr \+ 3 : adr \+ 8\]\[:, _XYZW\]", "_XYZW reads only the slice's first 4 columns"),
     (r"stacklevel=", "where a warning points, not what it says"),
 )
 

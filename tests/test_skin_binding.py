@@ -9,7 +9,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from skel2mjcf.mjcf.kinematic_tree import SKEL_TO_MUJOCO, add_kinematic_tree
-from skel2mjcf.mjcf.skin import add_lbs_skin, skin_vertices
+from skel2mjcf.mjcf.skin import WEIGHT_EPS, add_lbs_skin, skin_vertices
 from skel2mjcf.skeleton import JOINT_NAMES, NUM_DOFS, NUM_JOINTS
 
 NUM_VERTS = 80
@@ -77,3 +77,49 @@ def test_bad_weights_are_refused() -> None:
     weights[5] = 0.0
     with pytest.raises(ValueError, match="skin 'b': some vertices have no positive weight"):
         add_lbs_skin(spec, "b", verts, faces, weights, joints)
+
+
+def test_weights_at_the_threshold_are_dropped() -> None:
+    """Weights at or below ``WEIGHT_EPS`` bind nothing: a vertex whose weights sum to exactly
+    ``WEIGHT_EPS`` is refused, and a weight of exactly ``WEIGHT_EPS`` makes no bone and no
+    bone-vertex pair. Faces given as whole-number floats are stored as the same indices."""
+    rng = np.random.default_rng(5)
+    spec, joints = _spec(rng)
+    verts = rng.normal(size=(NUM_VERTS, 3))
+    faces = rng.integers(0, NUM_VERTS, size=(30, 3))
+    weights = _weights(rng)
+    unbound = weights.copy()
+    unbound[7] = 0.0
+    unbound[7, 0] = WEIGHT_EPS
+    with pytest.raises(ValueError, match="some vertices have no positive weight"):
+        add_lbs_skin(spec, "unbound", verts, faces, unbound, joints)
+    (used,) = np.flatnonzero(weights[0] > 0.0)[:1]
+    pairs = int(np.count_nonzero(weights))  # every positive weight here is ≫ WEIGHT_EPS
+    weights[0, 22] = WEIGHT_EPS  # bone 22 is otherwise unused
+    weights[1:, used] = np.where(weights[1:, used] > 0.0, weights[1:, used], WEIGHT_EPS)
+    add_lbs_skin(spec, "skin", verts, faces.astype(float), weights, joints)
+    model = spec.compile()
+    assert model.skin_bonenum[0] == 20  # bones 0-19 only
+    assert int(model.skin_bonevertnum.sum()) == pairs
+    np.testing.assert_array_equal(model.skin_face.reshape(-1, 3), faces)
+
+
+def test_posed_vertices_are_a_copy() -> None:
+    """The vertices returned for one pose stay as they were when the scene is updated again
+    (MuJoCo reuses the scene's buffer)."""
+    rng = np.random.default_rng(6)
+    spec, joints = _spec(rng)
+    verts = rng.normal(scale=0.3, size=(NUM_VERTS, 3))
+    add_lbs_skin(spec, "s", verts, np.zeros((1, 3), dtype=int), _weights(rng), joints)
+    model = spec.compile()
+    data = mujoco.MjData(model)
+    scene, option = mujoco.MjvScene(model, maxgeom=10), mujoco.MjvOption()
+    mujoco.mj_kinematics(model, data)
+    (rest,) = skin_vertices(model, data, scene, option)
+    # at qpos0 every body is at its bind pose: the skin is its bind-frame vertices
+    np.testing.assert_allclose(rest, verts @ SKEL_TO_MUJOCO.T, atol=2e-6)
+    data.qpos[:] = 0.5
+    mujoco.mj_kinematics(model, data)
+    (posed,) = skin_vertices(model, data, scene, option)
+    assert np.abs(posed - rest).max() > 0.05
+    np.testing.assert_allclose(rest, verts @ SKEL_TO_MUJOCO.T, atol=2e-6)
