@@ -45,13 +45,41 @@ def test_free_root_pose() -> None:
     np.testing.assert_allclose(qpos[:, :3], (mapping.root_joint + trans) @ SKEL_TO_MUJOCO.T)
 
 
-def _tree(joints: np.ndarray, axes: np.ndarray, root: str) -> mujoco.MjModel:
-    """A bare kinematic tree (unit masses) at rest joints ``joints`` with DOF axes ``axes``."""
+def _tree(
+    joints: np.ndarray,
+    axes: np.ndarray,
+    root: str,
+    *,
+    lift: np.ndarray | None = None,
+    slides: tuple[CoupledSlide, ...] = (),
+) -> mujoco.MjModel:
+    """A bare kinematic tree (unit masses) at rest joints ``joints`` with DOF axes ``axes``,
+    the pelvis body moved by ``lift`` (MuJoCo world, m), and a slide joint on the offset
+    body of each of ``slides``."""
     spec = mujoco.MjSpec()
     tree = add_kinematic_tree(spec, joints, axes, root=root)
+    if lift is not None:
+        tree.bodies[0].pos = np.asarray(tree.bodies[0].pos) + lift
+    for slide in slides:
+        tree.offset_bodies[slide.joint].add_joint(
+            name=slide.name, type=mujoco.mjtJoint.mjJNT_SLIDE, axis=slide.axis
+        )
     for body in tree.bodies + list(tree.offset_bodies.values()):
         body.mass, body.ipos, body.inertia = 1.0, [0.0, 0.0, 0.0], [0.01] * 3
     return spec.compile()
+
+
+def _assert_one_dof_joints(
+    model: mujoco.MjModel, data: mujoco.MjData, axes: np.ndarray, pose: np.ndarray
+) -> None:
+    """After ``mj_kinematics``, each one-DOF joint turns by ``R(a, q)`` in its parent: the
+    body world rotations are Rx90·G, so parentᵀ·child is the SKEL local rotation."""
+    for j in (2, 3, 16, 17):
+        (dof,) = np.flatnonzero(DOF_JOINT == j)
+        body = model.body(JOINT_NAMES[j])
+        parent = data.xmat[int(body.parentid[0])].reshape(3, 3)
+        local = parent.T @ data.xmat[body.id].reshape(3, 3)
+        np.testing.assert_allclose(local, axis_angle_rotation(axes[dof], pose[dof]), atol=1e-12)
 
 
 @pytest.mark.parametrize(("skew", "refused"), [(0.0, False), (1e-4, False), (0.05, True)])
@@ -87,13 +115,7 @@ def test_non_unit_axes_scale_the_hinge_angle() -> None:
     for pose, qpos in zip(poses, mapping.qpos_from_skel(poses), strict=True):
         data.qpos[:] = qpos
         mujoco.mj_kinematics(model, data)
-        for j in (2, 3, 16, 17):  # one-DOF joints: G_j = G_parent · R(a, q)
-            (dof,) = np.flatnonzero(DOF_JOINT == j)
-            body = model.body(JOINT_NAMES[j])
-            parent = data.xmat[int(body.parentid[0])].reshape(3, 3)
-            # body world rotation = Rx90·G: parentᵀ·child is the SKEL local rotation
-            local = parent.T @ data.xmat[body.id].reshape(3, 3)
-            np.testing.assert_allclose(local, axis_angle_rotation(axes[dof], pose[dof]), atol=1e-12)
+        _assert_one_dof_joints(model, data, axes, pose)
     back, back_trans = mapping.skel_from_qpos(mapping.qpos_from_skel(poses, np.ones((3, 3))))
     np.testing.assert_allclose(back, poses, atol=1e-12)
     # a fixed root pins the pelvis at its rest place: trans is ignored, and read back as 0
@@ -150,29 +172,6 @@ def test_pelvis_angles_for_nearly_orthonormal_axes(skew: float) -> None:
     np.testing.assert_allclose(np.linalg.norm(qpos[:, 3:7], axis=1), 1.0, atol=1e-12)
 
 
-def _model(
-    joints: np.ndarray,
-    axes: np.ndarray,
-    root: str,
-    *,
-    lift: np.ndarray | None = None,
-    slides: tuple[CoupledSlide, ...] = (),
-) -> mujoco.MjModel:
-    """Like ``_tree``, with the pelvis body moved by ``lift`` (MuJoCo world, m) and a slide
-    joint on the offset body of each of ``slides``."""
-    spec = mujoco.MjSpec()
-    tree = add_kinematic_tree(spec, joints, axes, root=root)
-    if lift is not None:
-        tree.bodies[0].pos = np.asarray(tree.bodies[0].pos) + lift
-    for slide in slides:
-        tree.offset_bodies[slide.joint].add_joint(
-            name=slide.name, type=mujoco.mjtJoint.mjJNT_SLIDE, axis=slide.axis
-        )
-    for body in tree.bodies + list(tree.offset_bodies.values()):
-        body.mass, body.ipos, body.inertia = 1.0, [0.0, 0.0, 0.0], [0.01] * 3
-    return spec.compile()
-
-
 def _orthonormal_pelvis_axes(seed: int) -> np.ndarray:
     """Random DOF axes of norms 0.5-1.5, the pelvis axes orthogonal (norms 1.4, 0.7, 1.1)."""
     rng = np.random.default_rng(seed)
@@ -189,7 +188,7 @@ def test_free_root_poses_every_body() -> None:
     rng = np.random.default_rng(11)
     axes = _orthonormal_pelvis_axes(11)
     joints = rng.normal(scale=0.2, size=(len(JOINT_NAMES), 3))
-    model = _model(joints, axes, "free")
+    model = _tree(joints, axes, "free")
     mapping = PoseMapping.from_model(model, "free", axes, joints[0], [])
     np.testing.assert_array_equal(mapping.fixed_trans, np.zeros(3))
     poses = rng.uniform(-1.0, 1.0, size=(3, NUM_DOFS))
@@ -205,12 +204,7 @@ def test_free_root_poses_every_body() -> None:
             rot = axis_angle_rotation(axes[dof], pose[dof]) @ rot
         world = data.xmat[pelvis].reshape(3, 3)
         np.testing.assert_allclose(world, SKEL_TO_MUJOCO @ rot, atol=1e-12)
-        for j in (2, 3, 16, 17):  # one-DOF joints: G_j = G_parent · R(a, q)
-            (dof,) = np.flatnonzero(DOF_JOINT == j)
-            body = model.body(JOINT_NAMES[j])
-            parent = data.xmat[int(body.parentid[0])].reshape(3, 3)
-            local = parent.T @ data.xmat[body.id].reshape(3, 3)
-            np.testing.assert_allclose(local, axis_angle_rotation(axes[dof], pose[dof]), atol=1e-12)
+        _assert_one_dof_joints(model, data, axes, pose)
     back, back_trans = mapping.skel_from_qpos(mapping.qpos_from_skel(poses, trans))
     np.testing.assert_allclose(back, poses, atol=1e-12)
     np.testing.assert_allclose(back_trans, trans, atol=1e-12)
@@ -226,7 +220,7 @@ def test_lifted_fixed_root_is_read_as_trans() -> None:
     rng = np.random.default_rng(12)
     axes = _orthonormal_pelvis_axes(12)
     joints = rng.normal(scale=0.2, size=(len(JOINT_NAMES), 3))
-    model = _model(joints, axes, "fixed", lift=np.array([0.0, 0.0, 0.3]))
+    model = _tree(joints, axes, "fixed", lift=np.array([0.0, 0.0, 0.3]))
     mapping = PoseMapping.from_model(model, "fixed", axes, joints[0], [])
     np.testing.assert_allclose(mapping.fixed_trans, [0.0, 0.3, 0.0], atol=1e-15)
     poses = rng.uniform(-1.0, 1.0, size=(4, NUM_DOFS))
@@ -248,7 +242,7 @@ def test_coupled_slides_take_their_exact_values() -> None:
         CoupledSlide("slide_b", second, np.array([0.6, 0.0, 0.8]), ((9, 2.0),),
                      lambda s: 0.05 * s**2),
     )  # fmt: skip
-    model = _model(joints, axes, "free", slides=slides)
+    model = _tree(joints, axes, "free", slides=slides)
     mapping = PoseMapping.from_model(model, "free", axes, joints[0], list(slides))
     poses = rng.uniform(-1.0, 1.0, size=(3, NUM_DOFS))
     values = np.stack(
