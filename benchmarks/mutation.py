@@ -52,6 +52,7 @@ MODULES: dict[str, tuple[str, ...]] = {
     "skel2mjcf/mjcf/couplings.py": (
         "tests/test_build_couplings.py::test_slides_sum_to_the_reference_offsets",
         "tests/test_build_couplings.py::test_quartic_fit_of_each_slide",
+        "tests/test_build_couplings.py::test_couplings_on_a_bare_tree",
     ),
     "skel2mjcf/mjcf/skin.py": ("tests/test_skin_binding.py",),
 }

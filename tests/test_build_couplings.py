@@ -6,17 +6,28 @@ import mujoco
 import numpy as np
 import pytest
 from built_models import BETA_SET, built, synthetic
+from scipy.spatial.transform import Rotation
 
+from skel2mjcf.mapping import PoseMapping
 from skel2mjcf.mjcf.couplings import (
     FIT_MARGIN,
+    add_couplings,
     coupled_slides,
     driver_tendon_name,
     fit_quartic,
     slide_tendon_name,
 )
+from skel2mjcf.mjcf.kinematic_tree import add_kinematic_tree
 from skel2mjcf.reference import SkelReference, scapula_offset, spine_offset
 from skel2mjcf.report import random_poses
-from skel2mjcf.skeleton import DOF_NAMES, JOINT_DOFS, SCAPULA_JOINTS, SPINE_JOINTS
+from skel2mjcf.skeleton import (
+    DOF_NAMES,
+    JOINT_DOFS,
+    JOINT_NAMES,
+    NUM_DOFS,
+    SCAPULA_JOINTS,
+    SPINE_JOINTS,
+)
 
 FIT_TARGET = 2e-5  # m (0.02 mm)
 
@@ -115,6 +126,67 @@ def test_constraints_hold_at_exact_poses() -> None:
     worst = max(fit.max_error for fit in b.couplings)
     for qpos in b.mapping.qpos_from_skel(*random_poses(10, seed=5)):
         data.qpos[:] = qpos
+        mujoco.mj_forward(model, data)
+        eq_rows = data.efc_type == mujoco.mjtConstraint.mjCNSTR_EQUALITY
+        assert eq_rows.sum() == 20
+        assert np.abs(data.efc_pos[eq_rows]).max() <= worst + 1e-12
+
+
+def test_couplings_on_a_bare_tree() -> None:
+    """``add_couplings`` on a bare kinematic tree with axes of norm ≠ 1 (no full build): each
+    slide sits on its offset body along its axis, with the classes' settings; one-angle
+    drivers get a joint equality on the hinge, el±ab a tendon equality whose driver tendon's
+    length is the driver in SKEL radians; at exact poses MuJoCo's equality violations are
+    within the fit errors."""
+    rng = np.random.default_rng(21)
+    axes = Rotation.random(NUM_DOFS, random_state=21).apply([0.0, 0.0, 1.0])
+    axes *= rng.uniform(0.6, 1.4, size=(NUM_DOFS, 1))
+    joints = rng.normal(scale=0.2, size=(len(JOINT_NAMES), 3))
+    spec = mujoco.MjSpec()
+    tree = add_kinematic_tree(spec, joints, axes, root="fixed")
+    for body in tree.bodies + list(tree.offset_bodies.values()):
+        body.mass, body.ipos, body.inertia = 1.0, [0.0, 0.0, 0.0], [0.01] * 3
+    slide_class = spec.add_default("slide", spec.default)
+    slide_class.joint.armature = 0.03
+    equality_class = spec.add_default("coupling", spec.default)
+    equality_class.equality.solref = [0.006, 0.9]
+    slides = coupled_slides(np.array([0.10, 0.12, 0.09]), np.array([0.12, 0.16]))
+    fits = add_couplings(spec, tree, slides, slide_class=slide_class, equality_class=equality_class)
+    model = spec.compile()
+    assert [fit.slide for fit in fits] == slides and model.neq == len(slides) == 20
+    poses, _ = random_poses(6, seed=4)
+    mapping = PoseMapping.from_model(model, "fixed", axes, joints[0], slides)
+    qpos = mapping.qpos_from_skel(poses)
+    data = mujoco.MjData(model)
+    for fit in fits:
+        slide, joint = fit.slide, model.joint(fit.slide.name)
+        assert joint.type[0] == mujoco.mjtJoint.mjJNT_SLIDE
+        assert model.body(int(joint.bodyid[0])).name == f"{JOINT_NAMES[slide.joint]}_offset"
+        np.testing.assert_allclose(model.jnt_axis[joint.id], slide.axis)
+        assert joint.armature[0] == pytest.approx(0.03)
+        eq = model.equality(f"{slide.name}_coupling")
+        np.testing.assert_allclose(eq.data[:5], fit.polycoef, rtol=0, atol=0)
+        np.testing.assert_allclose(eq.solref, [0.006, 0.9])
+        assert int(eq.obj1id[0]) == (joint.id if len(slide.driver) == 1 else
+                                     model.tendon(slide_tendon_name(slide)).id)  # fmt: skip
+        if len(slide.driver) == 1:
+            ((dof, _),) = slide.driver
+            assert eq.type[0] == mujoco.mjtEq.mjEQ_JOINT
+            assert model.joint(int(eq.obj2id[0])).name == DOF_NAMES[dof]
+            continue
+        assert eq.type[0] == mujoco.mjtEq.mjEQ_TENDON
+        assert int(eq.obj2id[0]) == model.tendon(driver_tendon_name(slide)).id
+        (elev, _), (abd, sign) = slide.driver
+        for k in range(len(poses)):
+            data.qpos[:] = qpos[k]
+            mujoco.mj_forward(model, data)
+            length = data.ten_length[model.tendon(driver_tendon_name(slide)).id]
+            own = data.ten_length[model.tendon(slide_tendon_name(slide)).id]
+            np.testing.assert_allclose(length, poses[k, elev] + sign * poses[k, abd], atol=1e-12)
+            np.testing.assert_allclose(own, qpos[k, joint.qposadr[0]], atol=1e-15)
+    worst = max(fit.max_error for fit in fits)
+    for row in qpos:
+        data.qpos[:] = row
         mujoco.mj_forward(model, data)
         eq_rows = data.efc_type == mujoco.mjtConstraint.mjCNSTR_EQUALITY
         assert eq_rows.sum() == 20
