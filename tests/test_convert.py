@@ -191,3 +191,15 @@ def test_floor_puts_a_lifted_walk_back_on_the_floor(reference) -> None:
     own = floor_offset(walk, reference.model)
     assert 0.002 <= own <= 0.012
     assert floor_offset(lifted, reference.model) == pytest.approx(own + 0.05, abs=1e-9)
+
+
+def test_console_lists_are_cut_short() -> None:
+    """A SIMM file's hundreds of marker columns are counted, not printed, on the console."""
+    from skel2mjcf.convert.command import LISTED_NAMES, _short_list
+
+    names = [f"marker{i}_tx" for i in range(LISTED_NAMES + 12)]
+    line = _short_list(names)
+    assert line.startswith("marker0_tx, ") and "12 more" in line
+    assert f"marker{LISTED_NAMES}_tx" not in line
+    assert _short_list(names[:3]) == "marker0_tx, marker1_tx, marker2_tx"
+    assert _short_list([]) == "-"

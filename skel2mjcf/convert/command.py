@@ -99,6 +99,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_conversion_arguments(parser)
 
 
+#: Names a console line lists before it only counts the rest (the JSON report has them all).
+LISTED_NAMES = 8
+
+
+def _short_list(names: list[str]) -> str:
+    """``names`` joined, the first :data:`LISTED_NAMES` only, then how many more."""
+    if not names:
+        return "-"
+    shown = ", ".join(names[:LISTED_NAMES])
+    more = len(names) - LISTED_NAMES
+    return f"{shown} and {more} more (all in the JSON report)" if more > 0 else shown
+
+
 def summary(report: dict) -> str:
     """The report as a few readable lines."""
     lines = [f"{report['motion']}: {report['frames']} frames at {report['fps']:g} fps "
@@ -111,7 +124,7 @@ def summary(report: dict) -> str:
                 f"{e['orientation_deg_mean']:5.1f} {e['orientation_deg_max']:5.1f} deg"
             )
         for key in ("unmapped_coordinates", "unmapped_bodies", "ignored_columns"):
-            lines.append(f"{key.replace('_', ' ')}: {', '.join(report[key]) or '-'}")
+            lines.append(f"{key.replace('_', ' ')}: {_short_list(report[key])}")
         clipped = report["clipped_dofs_frames"]
         lines.append("DOFs at a range limit (frames): "
                      + (", ".join(f"{k} {v}" for k, v in clipped.items()) or "none"))  # fmt: skip
