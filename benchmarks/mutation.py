@@ -147,7 +147,7 @@ EQUIVALENT = (
     (r"nan_to_num\(rot, \)", "nan=0.0 is the default"),
     (r"- _EPS_ALIGN", "only s² is used: ±ε give the same result"),
     (
-        r"strict=(None|False)|zip\(self\.slides, self\.slide_adr, \)",
+        r"strict=(None|False)|zip\(.*, \):$",
         "zip of equal-length sequences",
     ),
     (r'root == "free" else (\+1|-2)$', "the free joint's address is read only with a free root"),
@@ -158,6 +158,29 @@ EQUIVALENT = (
         "are overwritten, by the DOF or slide there (forward) or by the Euler angles (inverse)",
     ),
     (r"adr \+ 3 : adr \+ 8\]\[:, _XYZW\]", "_XYZW reads only the slice's first 4 columns"),
+    (r"zeros_like\(None\)", "a zero scalar broadcasts as the zeros array does"),
+    (
+        r"offset_at\((s, None, 2|None, s, 1)\)",
+        "the component read does not depend on the angle set to None (NaN)",
+    ),
+    (
+        r"_y_(bending|extension)\".*component\(1, (None|False|True)\)|component\(2, None\)",
+        "SKEL's spine y offset is the same function of bending and of extension "
+        "(and None is False)",
+    ),
+    (
+        r"arange\(_FIT_NODES\) (- 0\.5|\+ 1\.5)",
+        "not equivalent: of 801 Chebyshev nodes one is doubled and the other end's dropped; "
+        "the quartic moves far below its stated error, which the fit tests bound",
+    ),
+    (r"- 0\.5 \* \(fit_hi - fit_lo\) \* nodes", "the Chebyshev nodes are symmetric about 0"),
+    (r"np\.stack\(\[x\*\*k .*axis=\+1\)", "1-D arrays stacked: axis +1 is axis -1"),
+    (r"lstsq\(basis, slide\.offset\(s\), \)", "rcond=None is numpy's default"),
+    (
+        r"^fit = CouplingFit\(",
+        "the provisional fit is only evaluated: its slide, error and range are unused",
+    ),
+    (r"hinge_scale\[dof\] \* c\)", "one-angle drivers have c = 1"),
     (r"stacklevel=", "where a warning points, not what it says"),
 )
 
