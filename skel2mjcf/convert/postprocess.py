@@ -26,7 +26,7 @@ from scipy.signal import butter, filtfilt
 
 from skel2mjcf.model import SkelModel
 from skel2mjcf.motion.clip import MotionClip
-from skel2mjcf.motion.contact import foot_vertices
+from skel2mjcf.motion.contact import foot_vertices, skin_positions
 from skel2mjcf.reference import SkelReference
 
 DEFAULT_CUTOFF_HZ = 6.0
@@ -68,10 +68,7 @@ def foot_heights(clip: MotionClip, model: SkelModel) -> np.ndarray:
     lowest = np.empty((clip.n_frames, 2, 3))
     for start in range(0, clip.n_frames, _CHUNK):
         rows = slice(start, start + _CHUNK)
-        verts = reference.forward(
-            clip.poses[rows], clip.frame_betas[rows], clip.trans[rows], pose_correctives=False,
-            skeleton_mesh=False,
-        ).skin_verts  # fmt: skip
+        verts = skin_positions(reference, clip, rows)
         for f, side in enumerate(("r", "l")):
             foot = verts[:, feet[side]]
             k = np.argmin(foot[..., 1], axis=1)

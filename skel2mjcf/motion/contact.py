@@ -36,11 +36,15 @@ def foot_vertices(model: SkelModel) -> dict[str, np.ndarray]:
     return {side: np.flatnonzero(np.isin(owner, joints)) for side, joints in FOOT_JOINTS.items()}
 
 
-def skin_positions(reference: SkelReference, clip: MotionClip) -> np.ndarray:
-    """Posed skin vertices of every frame (N, 6890, 3), m, SKEL world, correctives off."""
+def skin_positions(
+    reference: SkelReference, clip: MotionClip, rows: slice = slice(None)
+) -> np.ndarray:
+    """Posed skin vertices of the frames ``rows`` (default all) (n, 6890, 3), m, SKEL world,
+    correctives off."""
     out = reference.forward(
-        clip.poses, clip.frame_betas, clip.trans, pose_correctives=False, skeleton_mesh=False
-    )
+        clip.poses[rows], clip.frame_betas[rows], clip.trans[rows], pose_correctives=False,
+        skeleton_mesh=False,
+    )  # fmt: skip
     return out.skin_verts
 
 
