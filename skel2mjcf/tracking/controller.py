@@ -18,7 +18,8 @@ Each control step, at the simulated state ``(q, v)``:
 3. **Contact forces.** The root rows of ``τ`` are the 6-D wrench the ground must supply.
    It is distributed over the current floor contacts (MuJoCo reports them from
    ``CONTACT_HEIGHT`` away, without force until they touch) of the bodies the reference
-   has on the floor too (clearance below ``PLANTED_HEIGHT``), by non-negative least
+   has on the floor too (clearance below ``PLANTED_HEIGHT``, before the reference's
+   lift out of the floor), by non-negative least
    squares on a 4-sided friction pyramid per contact (friction scaled by ``friction_margin`` < 1 to
    stay inside the real cone), weighing the root wrench error (in units of
    ``ROOT_TOLERANCE`` body weights) against each motor's torque relative to its strength,
@@ -251,10 +252,12 @@ class TrackingController:
     def planned_contacts(
         self, data: mujoco.MjData, step: int
     ) -> list[tuple[int, np.ndarray, np.ndarray, np.ndarray, float, float]]:
-        """The floor contacts the plan may lean on: those of bodies that the reference has
-        on the floor too (clearance below :data:`PLANTED_HEIGHT`); a foot the reference
-        lifts or swings gets no planned load."""
-        clearance = self.reference.clearance[step]
+        """The floor contacts the plan may lean on: those of bodies that the clip has on
+        the floor too (clearance below :data:`PLANTED_HEIGHT` before the reference's lift
+        out of the floor, which raises the whole body by the deepest foot's geoms and so
+        leaves the other foot hovering a few mm in double support); a foot the clip lifts
+        or swings gets no planned load."""
+        clearance = self.reference.clearance[step] - self.reference.lift[step]
         return [c for c in floor_contacts(self.model, data, self.floor)
                 if clearance[c[0]] < PLANTED_HEIGHT]  # fmt: skip
 

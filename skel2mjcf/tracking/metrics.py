@@ -20,7 +20,8 @@
 - **Body groups**: the mean joint-position error of the trunk, legs, feet and arms
   (:data:`BODY_GROUPS`).
 - **Ground reaction force**: the floor's force on each foot (talus, calcaneus, toes), in
-  body weights; per frame in ``grf.csv`` (:func:`write_grf_csv`).
+  body weights; per frame (the mean over the frame's steps) in ``grf.csv``
+  (:func:`write_grf_csv`).
 - **Diverged runs** (non-finite or runaway state) report ``diverged: true``,
   ``metrics_valid: false`` and null for every measured value.
 - **Saturation**: share of motor-steps whose torque exceeded the motor (%), per saturated
@@ -31,6 +32,7 @@
 from __future__ import annotations
 
 import numpy as np
+from scipy.ndimage import uniform_filter1d
 
 from skel2mjcf.skeleton import JOINT_NAMES
 from skel2mjcf.tracking.tracker import PELVIS, TrackingResult
@@ -102,15 +104,25 @@ def ground_force_bw(result: TrackingResult) -> np.ndarray:
     return result.ground_force[..., 2] / (result.mass * result.gravity)
 
 
+def frame_means(result: TrackingResult, values: np.ndarray) -> np.ndarray:
+    """A per-step series (T, ...) averaged over each clip frame's interval (the frame's
+    steps, centred on it), one row per clip frame: a force-plate-like record at the clip's
+    rate, in which a contact impulse of a few steps keeps its mean force over the frame
+    instead of being sampled at one step or missed between two."""
+    width = max(1, round(1.0 / (result.clip_fps * result.dt)))
+    return uniform_filter1d(values, width, axis=0, mode="nearest")[frame_steps(result)]
+
+
 def write_grf_csv(result: TrackingResult, path) -> None:
     """``grf.csv``: per clip frame, time (s) and the ground reaction force on each foot in
-    body weights (world x, y, z; MuJoCo z up)."""
+    body weights (world x, y, z; MuJoCo z up), averaged over the frame (:func:`frame_means`)."""
     frames = frame_steps(result)
     force = (np.zeros((result.n_steps, 2, 3)) if result.ground_force is None
              else result.ground_force) / (result.mass * result.gravity)  # fmt: skip
     header = "time_s," + ",".join(f"{side}_{axis}_bw" for side in ("right", "left")
                                   for axis in "xyz")  # fmt: skip
-    table = np.column_stack([frames * result.dt, force[frames].reshape(len(frames), 6)])
+    force = frame_means(result, force)
+    table = np.column_stack([frames * result.dt, force.reshape(len(frames), 6)])
     np.savetxt(path, table, delimiter=",", header=header, comments="", fmt="%.5f")
 
 
@@ -245,7 +257,7 @@ def _measured_report(result: TrackingResult) -> dict:
                 for k, name in enumerate(BODY_GROUPS)
             },
             "ground_force_bw": {
-                side: [round(float(grf[i, k]), 4) for i in frames]
+                side: [round(float(value), 4) for value in frame_means(result, grf[:, k])]
                 for k, side in enumerate(("right", "left"))
             },
         },
