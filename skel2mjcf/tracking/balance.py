@@ -30,11 +30,13 @@ from skel2mjcf.skeleton import DOF_NAMES, DOF_RANGES
 SHIFT_COST = (0.01 / 0.05) ** 2
 JERK_COST = 0.01**2
 LATERAL_AXIS = 0  # MuJoCo world x = SKEL x
-#: The leg DOFs the inverse kinematics moves, and its iterations and damping (m², rad²).
+#: The leg DOFs the inverse kinematics moves, and its iterations and damping (m², rad²):
+#: enough damping that a nearly straight knee, where the leg's Jacobian loses rank, is not
+#: thrown to a joint limit by one step.
 LEG_DOFS = ("hip_flexion", "hip_adduction", "hip_rotation", "knee_angle", "ankle_angle",
             "subtalar_angle")  # fmt: skip
 IK_ITERATIONS = 8
-IK_DAMPING = 1e-6
+IK_DAMPING = 1e-4
 
 
 def centre_of_mass(model: mujoco.MjModel, qpos: np.ndarray) -> np.ndarray:

@@ -10,7 +10,12 @@ phases). As the Residual Reduction Algorithm does with the trunk (Delp et al. 20
 the root path is changed so that this residual falls: a root offset ``Δ(t)`` changes the
 force the root needs by ``m·Δ̈``, so :func:`root_correction` finds the smooth horizontal
 ``Δ`` that cancels the horizontal residual, ``Δ̈ ≈ -F/m``, by sparse least squares over the
-whole clip, kept small (:data:`OFFSET_COST`). Each step's residual enters clipped to
+whole clip, kept small (:data:`OFFSET_COST`). Before that, the clip's horizontal root
+path is low-passed (:func:`root_filter`, :data:`ROOT_FILTER` s): a synthetic or
+retargeted walk whose root is solved frame by frame from the stance foot changes its
+speed within one frame when the support passes to the other foot (the bundled walk: by
+0.23 m/s forward and 0.16 m/s sideways, 2-3 g for one frame), a jump no ground force
+produces. Each step's residual enters clipped to
 :data:`RESIDUAL_CLIP` body weights, so the impulsive spikes at a change of support foot do
 not throw the path about, and the correction is repeated on what is left (:data:`PASSES`
 times), the followed reference rebuilt each time with the feet kept where the clip puts
@@ -24,6 +29,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse
 import scipy.sparse.linalg
+from scipy.ndimage import gaussian_filter1d
 
 from skel2mjcf.tracking.balance import second_difference
 
@@ -34,6 +40,22 @@ OFFSET_COST = (1.0 / 0.06) ** 2
 PASSES = 5
 #: Each step's residual force enters the correction clipped to this many body weights.
 RESIDUAL_CLIP = 0.3
+#: Width (s) of the Gaussian that low-passes the clip's horizontal root path.
+ROOT_FILTER = 0.03
+
+
+def root_filter(trans: np.ndarray, dt: float) -> np.ndarray:
+    """The root offset (T, 3) m, MuJoCo world (z: 0), that low-passes the horizontal part
+    of the root path ``trans`` (T, 3) m, SKEL world (y up), sampled every ``dt`` s, by a
+    Gaussian of :data:`ROOT_FILTER` s; the height is left alone (see the module doc). The
+    path is continued past its ends by point reflection (``2·x₀ - x₋ₖ``), so that a body
+    walking on at a steady speed is not pulled back there, and the ends stay put."""
+    width = ROOT_FILTER / dt
+    pad = int(np.ceil(4 * width))
+    padded = np.pad(trans, ((pad, pad), (0, 0)), mode="reflect", reflect_type="odd")
+    change = gaussian_filter1d(padded, width, axis=0, mode="nearest")[pad : pad + len(trans)]
+    change -= trans
+    return np.stack([change[:, 0], -change[:, 2], np.zeros(len(trans))], axis=1)
 
 
 def root_correction(

@@ -21,7 +21,7 @@ from skel2mjcf.mjcf.scene import FLOOR_NAME
 from skel2mjcf.motion.clip import MotionClip
 from skel2mjcf.skeleton import JOINT_NAMES
 from skel2mjcf.tracking.balance import centre_of_mass
-from skel2mjcf.tracking.consistency import PASSES, root_correction
+from skel2mjcf.tracking.consistency import PASSES, root_correction, root_filter
 from skel2mjcf.tracking.controller import CONTACT_HEIGHT, Gains, TrackingController
 from skel2mjcf.tracking.layout import ModelLayout
 from skel2mjcf.tracking.mpc import PlannerSettings, PredictiveSampler, nominal_controls
@@ -284,7 +284,7 @@ def track(
     sideways over the planted feet (see
     :func:`~skel2mjcf.tracking.reference.reference_motion`). ``planner`` replaces the greedy
     inverse-dynamics controller by predictive sampling over servo rollouts (:mod:`.mpc`;
-    no residual). ``consistent`` first changes the followed root path so that the
+    no residual). ``consistent`` first filters and changes the followed root path so that the
     reference's own residual falls (:mod:`.consistency`). ``placement`` adds the
     greedy controller's online balance feedback by foot placement (:mod:`.placement`).
     ``progress`` gets one line per
@@ -304,19 +304,25 @@ def track(
             raise ValueError(f"duration must be positive, got {duration}")
         clip = clip.slice(0, int(np.floor(duration * clip.fps + 1e-9)) + 1)
     balance = not residual if balance is None else balance
-    reference = reference_motion(clip, built, model, model.opt.timestep, root_smoothing, balance)
-    controller = TrackingController(model, layout, reference, floor, gains, residual)
-    clip_residual = reference_residual(model, controller, REFERENCE_STRIDE)
-    raw_residual = clip_residual
-    offset = np.zeros((reference.n_steps, 3))
-    for _ in range(PASSES if consistent else 0):
-        times = np.arange(0, reference.n_steps, REFERENCE_STRIDE) * reference.dt
-        offset += root_correction(clip_residual[:, :3], times, layout.mass, controller.gravity,
-                                  reference.dt, reference.n_steps)  # fmt: skip
+
+    def follow(offset: np.ndarray | None) -> tuple[ReferenceMotion, TrackingController, np.ndarray]:
+        """The reference with the root ``offset``, its controller and its own residual."""
         reference = reference_motion(clip, built, model, model.opt.timestep, root_smoothing,
                                      balance, offset)  # fmt: skip
         controller = TrackingController(model, layout, reference, floor, gains, residual)
-        clip_residual = reference_residual(model, controller, REFERENCE_STRIDE)
+        return reference, controller, reference_residual(model, controller, REFERENCE_STRIDE)
+
+    reference, controller, clip_residual = follow(None)
+    raw_residual = clip_residual
+    if consistent:
+        offset = root_filter(reference.trans, reference.dt)
+        reference, controller, clip_residual = follow(offset)
+    for _ in range(PASSES if consistent else 0):
+        times = np.arange(0, reference.n_steps, REFERENCE_STRIDE) * reference.dt
+        offset = offset + root_correction(clip_residual[:, :3], times, layout.mass,
+                                          controller.gravity, reference.dt,
+                                          reference.n_steps)  # fmt: skip
+        reference, controller, clip_residual = follow(offset)
     planned = None
     plant = model
     feedback = None if placement is None else FootPlacement(model, built.mapping, reference,

@@ -1,0 +1,66 @@
+"""Residual reduction: the filtered root path, the planned contacts, the residual that is left."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import mujoco
+import numpy as np
+from tracking_fixtures import standing_clip, walk, walk_body
+
+from skel2mjcf.tracking import track, tracking_report
+from skel2mjcf.tracking.consistency import ROOT_FILTER, root_filter
+from skel2mjcf.tracking.controller import TrackingController
+from skel2mjcf.tracking.layout import ModelLayout
+from skel2mjcf.tracking.reference import PLANTED_HEIGHT, reference_motion
+from skel2mjcf.tracking.tracker import scene_model
+
+
+def test_root_filter_smooths_a_speed_jump_and_keeps_a_steady_walk() -> None:
+    dt, n = 0.002, 1001
+    times = np.arange(n) * dt
+    steady = np.stack([0.1 * times, np.full(n, 0.9), 1.5 * times], axis=1)  # SKEL (x, y, z)
+    assert np.abs(root_filter(steady, dt)).max() < 1e-12  # a straight line is left alone
+    kinked = steady.copy()
+    kinked[:, 2] += 0.2 * np.maximum(times - 1.0, 0.0)  # forward speed jumps by 0.2 m/s
+    offset = root_filter(kinked, dt)
+    assert np.all(offset[:, 2] == 0.0)  # the height is not filtered
+    # MuJoCo y is SKEL -z; the filtered path is the clip's plus the offset
+    filtered = kinked[:, 2] - offset[:, 1]
+    jump = np.abs(np.diff(kinked[:, 2], 2)).max() / dt**2
+    assert np.abs(np.diff(filtered, 2)).max() / dt**2 < 0.05 * jump
+    # the change is local: within 4 widths of the jump, a few mm at most
+    far = np.abs(times - 1.0) > 4 * ROOT_FILTER
+    assert np.abs(offset[far]).max() < 1e-4 and np.abs(offset).max() < 0.003
+
+
+def test_planned_contacts_are_the_clips_not_the_lifted_references() -> None:
+    body = walk_body()
+    model, floor = scene_model(body)
+    plain = reference_motion(standing_clip(0.1), body, model, model.opt.timestep)
+    layout = ModelLayout.from_model(model, body.mapping)
+    data = mujoco.MjData(model)
+    data.qpos[:] = plain.qpos[0]
+    mujoco.mj_forward(model, data)
+    hover = 2 * PLANTED_HEIGHT  # the reference lifted by 1 cm: its feet hover above the floor
+
+    def planned(lift: float) -> int:
+        ref = dataclasses.replace(plain, clearance=plain.clearance + hover,
+                                  lift=plain.lift + lift)  # fmt: skip
+        return len(TrackingController(model, layout, ref, floor).planned_contacts(data, 0))
+
+    assert planned(0.0) == 0  # the clip itself has the feet 1 cm up: no load on them
+    assert planned(hover) > 0  # lifted by the reference only: the feet carry the body
+    assert planned(hover) == len(TrackingController(model, layout, plain, floor)
+                                 .planned_contacts(data, 0))  # fmt: skip
+
+
+def test_consistent_walk_needs_a_small_residual() -> None:
+    report = tracking_report(track(walk(), walk_body(), residual=True, duration=0.5,
+                                   consistent=True))  # fmt: skip
+    before = report["raw_reference_residual_force_pct_bw"]["mean"]
+    after = report["reference_residual_force_pct_bw"]["mean"]
+    # measured: 13.6 -> 1.9 % BW, and 2.8 % BW applied with a 7.8 mm joint error
+    assert after < 0.25 * before
+    assert report["residual_force_mean_pct_bw"] < 5.0
+    assert report["mean_joint_error_mm"] < 15.0 and not report["fell"]
