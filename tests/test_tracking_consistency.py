@@ -10,7 +10,7 @@ from tracking_fixtures import standing_clip, walk, walk_body
 
 from skel2mjcf.tracking import track, tracking_report
 from skel2mjcf.tracking.consistency import ROOT_FILTER, root_filter
-from skel2mjcf.tracking.controller import TrackingController
+from skel2mjcf.tracking.controller import RESIDUAL_TIME, TrackingController, capped_residual
 from skel2mjcf.tracking.layout import ModelLayout
 from skel2mjcf.tracking.reference import PLANTED_HEIGHT, reference_motion
 from skel2mjcf.tracking.tracker import scene_model
@@ -55,12 +55,32 @@ def test_planned_contacts_are_the_clips_not_the_lifted_references() -> None:
                                  .planned_contacts(data, 0))  # fmt: skip
 
 
+def test_residual_never_pulls_down_and_follows_a_step_through_its_low_pass() -> None:
+    weight = 700.0
+    np.testing.assert_array_equal(capped_residual(np.array([10.0, -5.0, -300.0, 1, 2, 3]),
+                                                  weight), [10.0, -5.0, 0.0, 1, 2, 3])  # fmt: skip
+    body = walk_body()
+    model, floor = scene_model(body)
+    reference = reference_motion(standing_clip(0.1), body, model, model.opt.timestep)
+    controller = TrackingController(model, ModelLayout.from_model(model, body.mapping),
+                                    reference, floor)  # fmt: skip
+    step = np.array([50.0, 0.0, 100.0, 0.0, 0.0, 5.0])
+    rate = model.opt.timestep / RESIDUAL_TIME
+    first = controller.applied_residual(step)
+    np.testing.assert_allclose(first, rate * step, rtol=1e-12)
+    for _ in range(round(10 * RESIDUAL_TIME / model.opt.timestep)):
+        applied = controller.applied_residual(step)
+    # after ten time constants, within 1e-4 of the step; never beyond it
+    np.testing.assert_allclose(applied, step, rtol=1e-4)
+    assert np.all(applied <= step)
+
+
 def test_consistent_walk_needs_a_small_residual() -> None:
     report = tracking_report(track(walk(), walk_body(), residual=True, duration=0.5,
                                    consistent=True))  # fmt: skip
     before = report["raw_reference_residual_force_pct_bw"]["mean"]
     after = report["reference_residual_force_pct_bw"]["mean"]
-    # measured: 13.6 -> 1.9 % BW, and 2.8 % BW applied with a 7.8 mm joint error
+    # measured: 13.6 -> 2.1 % BW, and 3.3 % BW applied with a 7.6 mm joint error
     assert after < 0.25 * before
     assert report["residual_force_mean_pct_bw"] < 5.0
     assert report["mean_joint_error_mm"] < 15.0 and not report["fell"]

@@ -28,9 +28,10 @@ Each control step, at the simulated state ``(q, v)``:
    ground the way those contact forces need ("contact-consistent" inverse dynamics).
 4. **Residual.** What the contacts cannot supply, ``τ_root - J_rootᵀ·f``, is the residual
    root wrench (the residual forces of OpenSim's RRA, Delp et al. 2007): applied on the
-   free joint in residual mode, penalised (the contacts carry all they can first, step 3)
-   and capped (:func:`capped_residual`: at most 1 BW); what the cap leaves changes the
-   root's acceleration as below.
+   free joint in residual mode, penalised (the contacts carry all they can first, step 3),
+   capped (:func:`capped_residual`: at most 1 BW, never pulling the body down) and
+   low-passed (:meth:`TrackingController.applied_residual`); what is not applied changes
+   the root's acceleration as below.
    **Without residual** steps 3-4 are one whole-body least-squares problem instead (a
    contact-consistent inverse dynamics, as in the task-space QP controllers of humanoid
    robotics): unknowns are the changes ``x`` of the root and hinge accelerations from
@@ -83,14 +84,21 @@ TORQUE_PASSES = 4
 #: at most this many body weights times one metre.
 RESIDUAL_FORCE_CAP = 1.0
 RESIDUAL_TORQUE_CAP = 0.25
+#: Time constant (s) of the first-order low-pass through which the applied residual follows
+#: the capped one.
+RESIDUAL_TIME = 0.01
 
 
 def capped_residual(wrench: np.ndarray, weight: float) -> np.ndarray:
-    """The root wrench (6,) (force N, torque N·m) scaled down, force and torque
-    separately, to at most :data:`RESIDUAL_FORCE_CAP` ``weight`` (N) and
+    """The root wrench (6,) (force N, torque N·m, world z up) with its vertical force made
+    one-sided (it may hold the body up, never pull it toward the floor: a clip whose root
+    falls faster than gravity, as the bundled walk's does for 50 ms before each heel
+    strike, is followed only as fast as gravity takes the body), then scaled down, force
+    and torque separately, to at most :data:`RESIDUAL_FORCE_CAP` ``weight`` (N) and
     :data:`RESIDUAL_TORQUE_CAP` ``weight``·1 m: the residual assist stays bounded, and
     what it cannot give changes the root's acceleration instead."""
     out = np.array(wrench, dtype=float)
+    out[2] = max(out[2], 0.0)
     for part, cap in ((slice(0, 3), RESIDUAL_FORCE_CAP), (slice(3, 6), RESIDUAL_TORQUE_CAP)):
         size = float(np.linalg.norm(out[part]))
         if size > cap * weight:
@@ -208,6 +216,8 @@ class TrackingController:
         )
         self._error = np.zeros(model.nv)
         self._mass_matrix = np.zeros((model.nv, model.nv))
+        #: the residual applied at the last step (residual mode's low-pass state)
+        self._applied = np.zeros(6)
 
     def desired_acceleration(
         self, data: mujoco.MjData, step: int, target: tuple[np.ndarray, np.ndarray] | None = None
@@ -359,6 +369,18 @@ class TrackingController:
         force, _ = self.inverse_dynamics(data, self.desired_acceleration(data, step))
         return self.distribute(data, step, force)[0][self.layout.root_dofs]
 
+    def applied_residual(self, wrench: np.ndarray) -> np.ndarray:
+        """The residual (6,) applied this step for the root ``wrench`` (6,) the contacts
+        leave: :func:`capped_residual`, through a first-order low-pass of
+        :data:`RESIDUAL_TIME` s (penalising quick changes: a one-step spike, such as a
+        contact's bounce, is not met by a one-step push, and what is not applied changes
+        the root's acceleration instead, as what the cap leaves does). Call once per
+        simulated step, in order."""
+        capped = capped_residual(wrench, self.layout.mass * self.gravity)
+        rate = min(1.0, self.model.opt.timestep / RESIDUAL_TIME)
+        self._applied += rate * (capped - self._applied)
+        return self._applied.copy()
+
     def _solve_bounded(
         self, lhs: np.ndarray, rhs: np.ndarray, nx: int, nw: int
     ) -> tuple[np.ndarray, np.ndarray]:
@@ -401,7 +423,7 @@ class TrackingController:
         root = self.layout.root_dofs
         if self.residual:
             force, contact = self.distribute(data, step, force)
-            residual = capped_residual(force[root], self.layout.mass * self.gravity)
+            residual = self.applied_residual(force[root])
             force[root] -= residual
         else:
             force, acc, residual, contact = self.balance(data, step, acc, force, slope)
