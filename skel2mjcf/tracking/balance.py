@@ -30,13 +30,15 @@ from skel2mjcf.skeleton import DOF_NAMES, DOF_RANGES
 SHIFT_COST = (0.01 / 0.05) ** 2
 JERK_COST = 0.01**2
 LATERAL_AXIS = 0  # MuJoCo world x = SKEL x
-#: The leg DOFs the inverse kinematics moves, and its iterations and damping (m², rad²):
-#: enough damping that a nearly straight knee, where the leg's Jacobian loses rank, is not
-#: thrown to a joint limit by one step.
+#: The leg DOFs the inverse kinematics moves, and its iterations and damping (m², rad²).
 LEG_DOFS = ("hip_flexion", "hip_adduction", "hip_rotation", "knee_angle", "ankle_angle",
             "subtalar_angle")  # fmt: skip
 IK_ITERATIONS = 8
-IK_DAMPING = 1e-4
+IK_DAMPING = 1e-6
+#: The damping for the larger root offsets of the residual reduction (a few cm, through a
+#: nearly straight stance knee, where the leg's Jacobian loses rank): enough that such a
+#: knee is not thrown to a joint limit by one step.
+OFFSET_IK_DAMPING = 1e-4
 
 
 def centre_of_mass(model: mujoco.MjModel, qpos: np.ndarray) -> np.ndarray:
@@ -115,9 +117,12 @@ def lateral_shift(
 class LegSolver:
     """Damped least-squares inverse kinematics of one leg (hip, knee, ankle, subtalar:
     :data:`LEG_DOFS`, within the joint ranges) that brings its calcaneus body to a world
-    pose, the root and every other joint held."""
+    pose, the root and every other joint held; ``damping`` m², rad²."""
 
-    def __init__(self, model: mujoco.MjModel, mapping, side: str) -> None:
+    def __init__(
+        self, model: mujoco.MjModel, mapping, side: str, damping: float = IK_DAMPING
+    ) -> None:
+        self.damping = damping
         dofs = [DOF_NAMES.index(f"{name}_{side}") for name in LEG_DOFS]
         self.model = model
         self.adr = mapping.hinge_adr[dofs]
@@ -143,18 +148,26 @@ class LegSolver:
             error[3:] = data.xmat[self.body].reshape(3, 3) @ error[3:]  # local -> world
             mujoco.mj_jacBody(model, data, self._jacp, self._jacr, self.body)
             jac = np.vstack([self._jacp[:, self.vel], self._jacr[:, self.vel]])
-            step = np.linalg.solve(jac.T @ jac + IK_DAMPING * np.eye(self.vel.size), jac.T @ error)
+            normal = jac.T @ jac + self.damping * np.eye(self.vel.size)
+            step = np.linalg.solve(normal, jac.T @ error)
             data.qpos[self.adr] = np.clip(data.qpos[self.adr] + step, self.low, self.high)
         return data.qpos.copy()
 
 
-def keep_feet(model: mujoco.MjModel, mapping, qpos: np.ndarray, targets: np.ndarray) -> np.ndarray:
+def keep_feet(
+    model: mujoco.MjModel,
+    mapping,
+    qpos: np.ndarray,
+    targets: np.ndarray,
+    damping: float = IK_DAMPING,
+) -> np.ndarray:
     """``qpos`` (T, nq) with the leg hinges changed so that each calcaneus body has the pose
-    it has in ``targets`` (T, nq) (:class:`LegSolver`, :data:`IK_ITERATIONS` steps)."""
+    it has in ``targets`` (T, nq) (:class:`LegSolver`, :data:`IK_ITERATIONS` steps of
+    ``damping``)."""
     out = np.array(qpos)
     goal = mujoco.MjData(model)
     for side in ("r", "l"):
-        leg = LegSolver(model, mapping, side)
+        leg = LegSolver(model, mapping, side, damping)
         for i in range(len(out)):
             goal.qpos[:] = targets[i]
             mujoco.mj_kinematics(model, goal)

@@ -34,8 +34,10 @@ from skel2mjcf.motion.clip import MotionClip
 from skel2mjcf.motion.resample import unwrap_pelvis
 from skel2mjcf.skeleton import DOF_NAMES, DOF_RANGES, JOINT_NAMES
 from skel2mjcf.tracking.balance import (
+    IK_DAMPING,
     LATERAL_AXIS,
     LEG_DOFS,
+    OFFSET_IK_DAMPING,
     centre_of_mass,
     keep_feet,
     lateral_shift,
@@ -229,9 +231,11 @@ def reference_motion(
     the planted feet (:mod:`skel2mjcf.tracking.balance`). ``root_offset`` (T, 3) m, MuJoCo
     world, one row per step, moves the followed root further (the residual reduction of
     :mod:`skel2mjcf.tracking.consistency`); with either the leg joints are re-solved so that
-    the feet keep the clip's poses. ``out_of_floor`` (default) makes the followed state
-    contact-consistent (:func:`toes_on_floor`, :func:`floor_lift`); without it the followed
-    state is the clip's own (before any smoothing, balance or offset).
+    the feet keep the clip's poses (with ``root_offset``, by the more damped inverse
+    kinematics of :data:`~skel2mjcf.tracking.balance.OFFSET_IK_DAMPING`). ``out_of_floor``
+    (default) makes the followed state contact-consistent (:func:`toes_on_floor`,
+    :func:`floor_lift`); without it the followed state is the clip's own (before any
+    smoothing, balance or offset).
 
     This is the one reference pipeline of the package: the tracker and dm_control's
     ``Track`` task (:mod:`skel2mjcf.dm_control.tasks.reference`) both follow it."""
@@ -259,7 +263,9 @@ def reference_motion(
         trans += root_offset[:, [0, 2, 1]] * [1.0, 1.0, -1.0]  # MuJoCo (x, y, z) = SKEL (x, -z, y)
     if balance or root_offset is not None:
         shifted = built.mapping.qpos_from_skel(toes.poses, trans)
-        poses, _ = built.mapping.skel_from_qpos(keep_feet(model, built.mapping, shifted, followed))
+        damping = IK_DAMPING if root_offset is None else OFFSET_IK_DAMPING
+        kept = keep_feet(model, built.mapping, shifted, followed, damping)
+        poses, _ = built.mapping.skel_from_qpos(kept)
         toes = toes.replace(poses=np.where(np.isin(np.arange(poses.shape[1]), LEG_POSE_DOFS),
                                            poses, toes.poses))  # fmt: skip
     trajectory = replay.replay(toes.replace(trans=trans), built, model)
