@@ -1,7 +1,7 @@
 """Simulated vertical ground reaction forces against the trial's force plates.
 
 Run:  python benchmarks/grf_compare.py RUN_DIR... --plates TRIAL_grf.mot [--loads LOADS.xml]
-          [--start S] [--plot OUT.png]
+          [--start S] [--lowpass HZ] [--plot OUT.png]
 
 ``RUN_DIR`` is a ``skel2mjcf track`` output folder (``OUT/<clip>/<mode>``, with ``grf.csv``
 and ``report.json``), or a folder above several. The plates are assigned to the feet by
@@ -9,7 +9,10 @@ the trial's ExternalLoads file (``--loads``) or else by the side of their centre
 pressure (:mod:`skel2mjcf.tracking.force_plates`). Clip time 0 is the motion file's first
 time on the plates' clock, ``--start`` seconds (default: ``start_time_s`` of the clip's
 conversion report ``CLIP.report.json`` next to the tracked clip, else 0). Both forces are
-in body weights of the tracked body (``report.json``'s ``body_mass_kg``).
+in body weights of the tracked body (``report.json``'s ``body_mass_kg``). ``--lowpass HZ``
+filters both alike first (the zero-lag Butterworth of ``skel2mjcf convert --lowpass``):
+public plate records are often low-passed already (gait2392 walk1's has 0.02 % of its
+power above 10 Hz, no heel-strike transient), the simulated force is not.
 
 Prints per run and foot: correlation of the vertical GRF, simulated peak over the
 plate's, RMS difference (BW), and the time shift that would correlate best (positive:
@@ -25,6 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
+from skel2mjcf.convert.postprocess import lowpass
 from skel2mjcf.tracking.force_plates import (
     SIDES,
     compare_vertical,
@@ -51,6 +55,8 @@ def main() -> int:
     parser.add_argument("--plates", required=True, type=Path, help="the trial's *_grf.mot")
     parser.add_argument("--loads", type=Path, help="the trial's ExternalLoads .xml")
     parser.add_argument("--start", type=float, help="clip time 0 on the plates' clock (s)")
+    parser.add_argument("--lowpass", type=float, default=0.0, metavar="HZ",
+                        help="low-pass both forces at HZ first (0: off)")  # fmt: skip
     parser.add_argument("--plot", type=Path, help="write a PNG of both forces per run")
     args = parser.parse_args()
     try:
@@ -72,10 +78,14 @@ def main() -> int:
         times = table[:, 0] + start
         simulated = table[:, [3, 6]]  # right_z_bw, left_z_bw
         plate = np.stack([plates.force[feet[s]][:, 1] for s in SIDES], axis=1) / weight
+        if args.lowpass:
+            simulated = lowpass(simulated, 1.0 / np.median(np.diff(times)), args.lowpass)
+            plate = lowpass(plate, 1.0 / np.median(np.diff(plates.times)), args.lowpass)
         stats = compare_vertical(times, simulated, plates.times, plate)
         own = plate.sum(axis=1).mean()
+        filtered = f"; both low-passed at {args.lowpass:g} Hz" if args.lowpass else ""
         print(f"{folder} (clip start {start:g} s on the plates' clock; plates' mean total "
-              f"{own:.3f} BW of {report['body_mass_kg']:.1f} kg)")  # fmt: skip
+              f"{own:.3f} BW of {report['body_mass_kg']:.1f} kg{filtered})")  # fmt: skip
         for side in SIDES:
             s = stats[side]
             print(f"  {side:5s}: correlation {s['correlation']:.3f}, peak ratio "
