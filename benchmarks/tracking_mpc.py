@@ -2,7 +2,8 @@
 
 Run:  OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 python benchmarks/tracking_mpc.py \\
           [CLIP] [--duration S] [--samples N] [--horizon S] [--noise RAD] [--replan K] \\
-          [--threads T] [--modes greedy,placement,consistent,residual,mpc,rollout]
+          [--threads T] [--survivors K] [--window S] [--beam-samples N] \\
+          [--modes greedy,placement,consistent,residual,mpc,beam,rollout]
 
 Modes (each on the same clip and body, one after the other):
 
@@ -13,6 +14,8 @@ Modes (each on the same clip and body, one after the other):
   reference;
 - ``mpc``: predictive sampling over servo rollouts (no residual; --samples, --horizon,
   --noise, --replan, --threads);
+- ``beam``: the offline beam search over servo rollouts (no residual; --survivors,
+  --window, --beam-samples rollouts per window, --threads);
 - ``rollout``: the raw ``mujoco.rollout`` rate of the planning model (steps per second of
   --samples rollouts of --horizon s, --threads threads), the planner's budget.
 
@@ -38,12 +41,14 @@ from skel2mjcf.mjcf import build
 from skel2mjcf.model_source import load_model
 from skel2mjcf.motion import read_motion
 from skel2mjcf.tracking import track, tracking_report
+from skel2mjcf.tracking.beam import BeamSettings
 from skel2mjcf.tracking.mpc import PlannerSettings
 from skel2mjcf.tracking.placement import PlacementGains
 from skel2mjcf.tracking.servo import servo_model
 from skel2mjcf.tracking.tracker import scene_model, scene_spec
 
-MODES = ("greedy", "placement", "consistent", "residual", "residual-consistent", "mpc", "rollout")
+MODES = ("greedy", "placement", "consistent", "residual", "residual-consistent", "mpc", "beam",
+         "rollout")  # fmt: skip
 
 
 def rollout_rate(built, settings: PlannerSettings) -> float:
@@ -79,6 +84,9 @@ def main() -> None:
     parser.add_argument("--noise", type=float, default=PlannerSettings.noise)
     parser.add_argument("--replan", type=int, default=PlannerSettings.replan_steps)
     parser.add_argument("--threads", type=int, default=PlannerSettings.threads)
+    parser.add_argument("--survivors", type=int, default=BeamSettings.survivors)
+    parser.add_argument("--window", type=float, default=BeamSettings.window)
+    parser.add_argument("--beam-samples", type=int, default=BeamSettings.samples)
     parser.add_argument("--modes", default=",".join(MODES))
     args = parser.parse_args()
     modes = args.modes.split(",")
@@ -96,14 +104,18 @@ def main() -> None:
         "residual": {"residual": True},
         "residual-consistent": {"residual": True, "consistent": True},
         "mpc": {"residual": False, "planner": settings},
-    }
+        "beam": {"residual": False, "planner": BeamSettings(
+            survivors=args.survivors, samples=args.beam_samples, window=args.window,
+            threads=args.threads)},
+    }  # fmt: skip
     for mode in modes:
         if mode == "rollout":
             rate = rollout_rate(built, settings)
             print(f"rollout: {settings.samples} x {args.horizon:g} s, {settings.threads} "
                   f"threads: {rate:,.0f} steps/s")  # fmt: skip
             continue
-        report = tracking_report(track(clip, built, duration=args.duration, **runs[mode]))
+        report = tracking_report(track(clip, built, duration=args.duration, progress=print,
+                                       **runs[mode]))  # fmt: skip
         fell = f"fell at {report['fall_time_s']:.2f} s" if report["fell"] else "no fall"
         error = report["mean_joint_error_mm"]
         groups = report["group_mean_error_mm"] or {}

@@ -41,6 +41,7 @@ from skel2mjcf.model import GENDERS
 from skel2mjcf.model_source import load_model
 from skel2mjcf.motion import MotionClip, write_skel_motion
 from skel2mjcf.outputs import atomic_folder, is_complete, unique_names
+from skel2mjcf.tracking.beam import BeamSettings
 from skel2mjcf.tracking.controller import Gains
 from skel2mjcf.tracking.inputs import ClipListError, find_clips
 from skel2mjcf.tracking.mpc import PlannerSettings
@@ -72,7 +73,7 @@ class Job:
     plot: bool
     video: bool
     force: bool
-    planner: PlannerSettings | None = None
+    planner: PlannerSettings | BeamSettings | None = None
     consistent: bool = False
     placement: bool = False
     conversion: ConversionOptions = field(default_factory=ConversionOptions)
@@ -134,13 +135,27 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "error and keep the stance leg on the planted foot (greedy controller only)",
     )  # fmt: skip
     parser.add_argument(
-        "--planner", choices=("greedy", "sampling"), default="greedy",
-        help="greedy inverse dynamics (default) or predictive-sampling MPC (no residual)",
+        "--planner", choices=("greedy", "sampling", "beam"), default="greedy",
+        help="greedy inverse dynamics (default), predictive-sampling MPC, or an offline beam "
+        "search over the whole clip (SAMCON-like); the last two track without residual",
     )  # fmt: skip
-    parser.add_argument("--samples", type=int, default=PlannerSettings.samples,
-                        help=f"MPC rollouts per replan ({PlannerSettings.samples})")  # fmt: skip
+    parser.add_argument(
+        "--samples", type=int, metavar="N",
+        help=f"rollouts per MPC replan ({PlannerSettings.samples}) or per beam window "
+        f"({BeamSettings.samples})",
+    )  # fmt: skip
     parser.add_argument("--horizon", type=float, default=PlannerSettings.horizon,
                         help=f"MPC horizon in s ({PlannerSettings.horizon:g})")  # fmt: skip
+    for flag, kind, text in (("survivors", int, "states kept per window"),
+                             ("window", float, "window length in s"),
+                             ("seed", int, "seed of the sampling noise")):  # fmt: skip
+        default = getattr(BeamSettings, flag)
+        parser.add_argument(f"--{flag}", type=kind, default=default,
+                            help=f"beam: {text} ({default:g})")  # fmt: skip
+    parser.add_argument(
+        "--threads", type=int, default=BeamSettings.threads, metavar="T",
+        help=f"rollout threads of the sampling and beam planners ({BeamSettings.threads})",
+    )  # fmt: skip
     add_conversion_arguments(parser, body=False)
     add_batch_arguments(parser, jobs_default=1)
 
@@ -174,6 +189,25 @@ def _optional_outputs(args: argparse.Namespace) -> bool:
     return plot
 
 
+def _planner(args: argparse.Namespace) -> PlannerSettings | BeamSettings | None:
+    """The settings of ``--planner`` (None: greedy); a planner sets ``args.residual`` off."""
+    if args.planner == "greedy":
+        return None
+    if args.residual:
+        raise InputError(f"--planner {args.planner} tracks without residual: add --no-residual")
+    samples = {} if args.samples is None else {"samples": args.samples}
+    try:
+        if args.planner == "sampling":
+            planner = PlannerSettings(horizon=args.horizon, threads=args.threads, **samples)
+        else:
+            planner = BeamSettings(survivors=args.survivors, window=args.window, seed=args.seed,
+                                   threads=args.threads, **samples)  # fmt: skip
+    except ValueError as exc:
+        raise InputError(str(exc)) from exc
+    args.residual = False
+    return planner
+
+
 def make_jobs(args: argparse.Namespace) -> list[Job]:
     """Check the inputs and list the runs; raises :class:`InputError` on bad input."""
     try:
@@ -200,15 +234,7 @@ def make_jobs(args: argparse.Namespace) -> list[Job]:
         conversion = options_from_args(args, body=False)
     except ValueError as exc:
         raise InputError(str(exc)) from exc
-    planner = None
-    if args.planner == "sampling":
-        if args.residual:
-            raise InputError("--planner sampling tracks without residual: add --no-residual")
-        try:
-            planner = PlannerSettings(samples=args.samples, horizon=args.horizon)
-        except ValueError as exc:
-            raise InputError(str(exc)) from exc
-        args.residual = False
+    planner = _planner(args)
     residual_only = args.residual or (args.residual is None and not args.demo)
     if args.foot_placement and (residual_only or planner is not None):
         raise InputError("--foot-placement feeds the greedy controller without residual: "

@@ -215,15 +215,7 @@ def _measured_report(result: TrackingResult) -> dict:
         },
         "controller": "greedy inverse dynamics"
         if result.planner is None
-        else {
-            "predictive sampling": {
-                "samples": result.planner.samples,
-                "horizon_s": result.planner.horizon,
-                "knots": result.planner.knots,
-                "replan_steps": result.planner.replan_steps,
-                "noise_rad": result.planner.noise,
-            }
-        },
+        else result.planner.report(),
         "wall_time_s": round(result.wall_time, 3),
         "wall_time_per_motion_second": round(result.wall_time / max(seconds, result.dt), 3),
         "body_mass_kg": round(result.mass, 3),

@@ -74,6 +74,13 @@ class PlannerSettings:
         if not self.horizon > 0 or self.noise < 0:
             raise ValueError(f"planner horizon must be > 0 and noise >= 0: {self}")
 
+    def report(self) -> dict:
+        """The settings as ``report.json`` shows them."""
+        return {"predictive sampling": {
+            "samples": self.samples, "horizon_s": self.horizon, "knots": self.knots,
+            "replan_steps": self.replan_steps, "noise_rad": self.noise,
+        }}  # fmt: skip
+
 
 def nominal_controls(
     servo: ServoModel, layout: ModelLayout, reference: ReferenceMotion, torque: np.ndarray
@@ -85,18 +92,26 @@ def nominal_controls(
     return q + (torque + servo.kd * v) / servo.kp
 
 
+@dataclass(frozen=True)
+class ServoProblem:
+    """What a planner over servo rollouts tracks: the planning model ``servo``, the
+    followed ``reference``, the MuJoCo ids (24,) of the SKEL bodies ``body_ids``, the
+    reference's centre of mass ``com`` (T, 3) m and the ``nominal`` controls (T, nu)
+    (:func:`nominal_controls`)."""
+
+    servo: ServoModel
+    reference: ReferenceMotion
+    body_ids: np.ndarray
+    com: np.ndarray
+    nominal: np.ndarray
+
+
 class PredictiveSampler:
     """Plans servo controls for the plant state (see the module docstring)."""
 
-    def __init__(
-        self,
-        servo: ServoModel,
-        reference: ReferenceMotion,
-        body_ids: np.ndarray,
-        com: np.ndarray,
-        nominal: np.ndarray,
-        settings: PlannerSettings,
-    ) -> None:
+    def __init__(self, problem: ServoProblem, settings: PlannerSettings) -> None:
+        servo, reference, nominal = problem.servo, problem.reference, problem.nominal
+        body_ids, com = problem.body_ids, problem.com
         self.servo, self.settings, self.nominal = servo, settings, nominal
         s = settings
         model = servo.model

@@ -3,7 +3,8 @@
 :func:`track` puts the model on a floor, starts it in the clip's first state and runs
 ``mj_step`` at the model timestep for the length of the clip, with the motors driven by
 :class:`~skel2mjcf.tracking.controller.TrackingController` (optionally helped by a residual
-root wrench), or by the predictive sampler of :mod:`.mpc`. It stops early when the body
+root wrench), by the predictive sampler of :mod:`.mpc`, or by the controls the offline beam
+search of :mod:`.beam` found for the whole clip. It stops early when the body
 falls (pelvis or head below ``FALL_FRACTION`` of their reference height) or the simulation
 diverges. Everything the metrics need is recorded.
 """
@@ -21,13 +22,20 @@ from skel2mjcf.mjcf.scene import FLOOR_NAME
 from skel2mjcf.motion.clip import MotionClip
 from skel2mjcf.skeleton import JOINT_NAMES
 from skel2mjcf.tracking.balance import centre_of_mass
+from skel2mjcf.tracking.beam import BeamPlan, BeamSearch, BeamSettings
+from skel2mjcf.tracking.clearance import lifted_swing
 from skel2mjcf.tracking.consistency import PASSES, root_correction
 from skel2mjcf.tracking.controller import CONTACT_HEIGHT, Gains, TrackingController
 from skel2mjcf.tracking.layout import ModelLayout
-from skel2mjcf.tracking.mpc import PlannerSettings, PredictiveSampler, nominal_controls
+from skel2mjcf.tracking.mpc import (
+    PlannerSettings,
+    PredictiveSampler,
+    ServoProblem,
+    nominal_controls,
+)
 from skel2mjcf.tracking.placement import FootPlacement, PlacementGains
 from skel2mjcf.tracking.reference import ReferenceMotion, reference_motion
-from skel2mjcf.tracking.servo import servo_model
+from skel2mjcf.tracking.servo import SERVO_OMEGA, ServoModel, servo_model
 
 #: A fall: pelvis or head height (MuJoCo z) below this fraction of its reference height.
 FALL_FRACTION = 0.5
@@ -56,8 +64,9 @@ class TrackingResult:
     where that exceeded the motor; ``foot_slip`` (T, 2) mean horizontal speed (m/s) of the
     right/left foot's floor contacts (NaN without contact); ``ground_force`` (T, 2, 3) N the
     floor's force on the right/left foot (world frame); ``fall_step`` the step of the fall
-    (or of the divergence, ``diverged``) or None; ``planner`` the predictive sampler's
-    settings (None: the greedy controller); ``wall_time`` s.
+    (or of the divergence, ``diverged``) or None; ``planner`` the predictive sampler's or
+    the beam search's settings (None: the greedy controller); ``wall_time`` s; ``plan``
+    what the beam search chose (its controls and states), else None.
     """
 
     reference: ReferenceMotion
@@ -81,8 +90,9 @@ class TrackingResult:
     diverged: bool = False
     reference_residual: np.ndarray | None = None
     ground_force: np.ndarray | None = None
-    planner: PlannerSettings | None = None
+    planner: PlannerSettings | BeamSettings | None = None
     raw_reference_residual: np.ndarray | None = None
+    plan: BeamPlan | None = None
 
     @property
     def n_steps(self) -> int:
@@ -215,32 +225,44 @@ def reference_torques(model: mujoco.MjModel, controller: TrackingController) -> 
     return np.clip(out, lo, hi)
 
 
-class _Planned:
-    """Drives the servo plant with the predictive sampler's plan (see :mod:`.mpc`). With
-    ``settings.lead`` the first ``lead`` steps of each nominal plan are the greedy
-    controller's own prediction: it is run forward on the motor model from the plant's
-    state, and the servo controls that reproduce its states and torques lead the plan."""
+def _servo_problem(
+    built, model, layout, reference, controller, toe_contact, omega: float = SERVO_OMEGA
+) -> ServoProblem:
+    """The servo planning model of the scene (bandwidth ``omega`` rad/s) and what it tracks:
+    ``reference``, its centre of mass and the nominal controls along it
+    (:func:`~.mpc.nominal_controls` with the greedy ``controller``'s torques)."""
+    servo = servo_model(scene_spec(built, toe_contact), model, omega)
+    nominal = nominal_controls(servo, layout, reference, reference_torques(model, controller))
+    com = centre_of_mass(model, reference.qpos)
+    return ServoProblem(servo, reference, layout.body_ids, com, nominal)
 
-    def __init__(self, built, model, layout, reference, controller, toe_contact, settings):
-        self.servo = servo_model(scene_spec(built, toe_contact), model)
-        nominal = nominal_controls(self.servo, layout, reference,
-                                   reference_torques(model, controller))  # fmt: skip
-        com = centre_of_mass(model, reference.qpos)
-        self.sampler = PredictiveSampler(self.servo, reference, layout.body_ids, com, nominal,
-                                         settings)  # fmt: skip
-        self.replan, self.lead = settings.replan_steps, settings.lead
-        self.plan = nominal[: self.replan]
-        self.model, self.controller, self.layout = model, controller, layout
+
+def _servo_torque(servo: ServoModel, data: mujoco.MjData) -> np.ndarray:
+    """The torques (nu,) N·m the servos ask for at ``data``'s controls (before their
+    strength limit)."""
+    return servo.kp * (data.ctrl - data.actuator_length) - servo.kd * data.actuator_velocity
+
+
+class GreedyLead:
+    """The greedy controller's own prediction as servo controls: it is run forward on the
+    motor model from a given state, and the servo controls that reproduce its states and
+    torques are returned (the lead of a planner's nominal plan)."""
+
+    def __init__(self, model: mujoco.MjModel, controller: TrackingController,
+                 layout: ModelLayout, servo: ServoModel) -> None:  # fmt: skip
+        self.model, self.controller, self.layout, self.servo = model, controller, layout, servo
         self.shadow = mujoco.MjData(model)
         self.hinges = model.jnt_qposadr[model.actuator_trnid[:, 0]]
         self.limits = (layout.ctrl_range * layout.gear[:, None]).T
 
-    def greedy_prediction(self, data: mujoco.MjData, step: int) -> np.ndarray:
-        """Servo controls (lead, nu) along the greedy controller's run from ``data``."""
+    def __call__(self, qpos: np.ndarray, qvel: np.ndarray, time: float, step: int,
+                 count: int) -> np.ndarray:  # fmt: skip
+        """Servo controls (count, nu) along the greedy controller's run from the state
+        ``qpos``, ``qvel`` at ``time`` s, reference step ``step``."""
         shadow, servo, last = self.shadow, self.servo, self.controller.reference.n_steps - 1
-        shadow.qpos[:], shadow.qvel[:], shadow.time = data.qpos, data.qvel, data.time
-        out = np.zeros((self.lead, self.model.nu))
-        for j in range(self.lead):
+        shadow.qpos[:], shadow.qvel[:], shadow.time = qpos, qvel, time
+        out = np.zeros((count, self.model.nu))
+        for j in range(count):
             mujoco.mj_step1(self.model, shadow)
             command = self.controller(shadow, min(step + j, last))
             torque = np.clip(command.torque, *self.limits)
@@ -250,15 +272,59 @@ class _Planned:
             mujoco.mj_step2(self.model, shadow)
         return out
 
+
+class _Searched:
+    """Drives the servo plant with the controls the offline beam search (:mod:`.beam`)
+    found for the whole reference, led by the greedy controller's prediction from each
+    survivor (``settings.lead``); the plant has the solver's warm start off, as the
+    search's rollouts do, so the replay reproduces the searched states exactly."""
+
+    def __init__(self, built, model, layout, reference, controller, toe_contact, settings,
+                 progress: Callable[[float], None] | None = None):  # fmt: skip
+        problem = _servo_problem(built, model, layout, reference, controller, toe_contact,
+                                 settings.omega)  # fmt: skip
+        self.servo = problem.servo
+        self.servo.model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_WARMSTART
+        greedy = GreedyLead(model, controller, layout, self.servo)
+        nq, nv = model.nq, model.nv
+
+        def lead(state: np.ndarray, step: int, count: int) -> np.ndarray:
+            return greedy(state[1 : 1 + nq], state[1 + nq : 1 + nq + nv], state[0], step, count)
+
+        search = BeamSearch(problem, settings, lead if settings.lead else None)
+        self.plan: BeamPlan = search.search(progress)
+
+    def __call__(self, data: mujoco.MjData, step: int) -> np.ndarray:
+        """Sets the searched servo controls of step ``step``; returns the torques the servos
+        ask for (nu,) N·m."""
+        data.ctrl[:] = self.plan.controls[step]
+        return _servo_torque(self.servo, data)
+
+
+class _Planned:
+    """Drives the servo plant with the predictive sampler's plan (see :mod:`.mpc`). With
+    ``settings.lead`` the first ``lead`` steps of each nominal plan are the greedy
+    controller's own prediction: it is run forward on the motor model from the plant's
+    state, and the servo controls that reproduce its states and torques lead the plan."""
+
+    def __init__(self, built, model, layout, reference, controller, toe_contact, settings):
+        problem = _servo_problem(built, model, layout, reference, controller, toe_contact)
+        self.servo, nominal = problem.servo, problem.nominal
+        self.sampler = PredictiveSampler(problem, settings)
+        self.replan, self.lead = settings.replan_steps, settings.lead
+        self.plan = nominal[: self.replan]
+        self.greedy = GreedyLead(model, controller, layout, self.servo)
+
     def __call__(self, data: mujoco.MjData, step: int) -> np.ndarray:
         """Sets the servo controls for reference step ``step``; returns the torques the
         servos ask for (nu,) N·m (before their strength limit)."""
         if step % self.replan == 0:
-            lead = self.greedy_prediction(data, step) if self.lead else None
+            lead = None
+            if self.lead:
+                lead = self.greedy(data.qpos, data.qvel, data.time, step, self.lead)
             self.plan = self.sampler.plan(data, step, lead)
         data.ctrl[:] = self.plan[step % self.replan]
-        servo = self.servo
-        return servo.kp * (data.ctrl - data.actuator_length) - servo.kd * data.actuator_velocity
+        return _servo_torque(self.servo, data)
 
 
 def track(
@@ -271,7 +337,7 @@ def track(
     toe_contact: bool = True,
     root_smoothing: float = 0.0,
     balance: bool | None = None,
-    planner: PlannerSettings | None = None,
+    planner: PlannerSettings | BeamSettings | None = None,
     consistent: bool = False,
     placement: PlacementGains | None = None,
     progress: Callable[[str], None] | None = None,
@@ -284,7 +350,9 @@ def track(
     sideways over the planted feet (see
     :func:`~skel2mjcf.tracking.reference.reference_motion`). ``planner`` replaces the greedy
     inverse-dynamics controller by predictive sampling over servo rollouts (:mod:`.mpc`;
-    no residual). ``consistent`` first changes the followed root path so that the
+    no residual) or, given :class:`~.beam.BeamSettings`, by the controls an offline beam
+    search over servo rollouts found for the whole clip (:mod:`.beam`; no residual), which
+    is then replayed. ``consistent`` first changes the followed root path so that the
     reference's own residual falls (:mod:`.consistency`). ``placement`` adds the
     greedy controller's online balance feedback by foot placement (:mod:`.placement`).
     ``progress`` gets one line per
@@ -321,7 +389,20 @@ def track(
     plant = model
     feedback = None if placement is None else FootPlacement(model, built.mapping, reference,
                                                              placement)  # fmt: skip
-    if planner is not None:
+    if isinstance(planner, BeamSettings):
+        reference = lifted_swing(reference, model, built.mapping, planner.clearance)
+        controller = TrackingController(model, layout, reference, floor, gains, residual)
+        total = (reference.n_steps - 1) * reference.dt
+
+        def searched(seconds: float) -> None:
+            if progress is not None:
+                progress(f"{clip.source}: searched {seconds:.1f}/{total:.1f} s, "
+                         f"{time.perf_counter() - start:.0f} s wall")  # fmt: skip
+
+        planned = _Searched(built, model, layout, reference, controller, toe_contact, planner,
+                            searched)  # fmt: skip
+        plant = planned.servo.model
+    elif planner is not None:
         planned = _Planned(built, model, layout, reference, controller, toe_contact, planner)
         plant = planned.servo.model
     data = mujoco.MjData(plant)
@@ -370,8 +451,9 @@ def track(
     if steps > 1:
         for key in ("residual", "torque", "contact", "grf"):
             rows[key][steps - 1] = rows[key][steps - 2]
-    if planned is not None:
+    if isinstance(planned, _Planned):
         planned.sampler.close()
+    if planned is not None:
         rows["contact"] = rows["grf"].sum(axis=1)
     torque = rows["torque"][:steps]
     ratio = torque / layout.gear
@@ -383,4 +465,5 @@ def track(
         float(np.linalg.norm(model.opt.gravity)), names, layout.gear,
         time.perf_counter() - start, controller.gains, clip.fps, clip.source, diverged,
         clip_residual, rows["grf"][:steps], planner, raw_residual,
+        planned.plan if isinstance(planned, _Searched) else None,
     )  # fmt: skip
