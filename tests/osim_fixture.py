@@ -7,6 +7,8 @@ rotations, and a knee whose flexion is **negative** (as in gait2392 and Hamner 2
 SKEL's ``R(a_3)·R(a_2)·R(a_1)`` (extrinsic, first DOF first) is OpenSim's intrinsic
 ``rotation1 = a_3, rotation2 = a_2, rotation3 = a_1``, so the hips list their axes in an
 order unlike gait2392's. Coordinates of a SKEL pose: :func:`opensim_coordinates`.
+The whole-body variant welds the rest of SKEL's skeleton on (feet, trunk, head, arms) and
+marks the top of the skin, for the segment lengths and stature of a SKEL body.
 """
 
 from __future__ import annotations
@@ -30,6 +32,13 @@ JOINTS = (
     ("talus_l", ("ankle_angle_l",), (14,), 1.0),
 )
 TRANSLATIONS = ("pelvis_tx", "pelvis_ty", "pelvis_tz")
+#: The rest of SKEL's skeleton, welded (no coordinates), parent first: feet, trunk, head
+#: and arms, for the whole-body variant of the model.
+WELDED = tuple((body, (), (), 1.0) for body in (
+    "calcn_r", "toes_r", "calcn_l", "toes_l", "lumbar_body", "thorax", "head",
+    "scapula_r", "humerus_r", "ulna_r", "radius_r", "hand_r",
+    "scapula_l", "humerus_l", "ulna_l", "radius_l", "hand_l",
+))  # fmt: skip
 
 
 def _vec(v: np.ndarray) -> str:
@@ -59,13 +68,19 @@ def _axis_xml(name: str, axis: np.ndarray, coordinate: str | None, scale: float 
             f"<axis>{_vec(axis)}</axis>{function}</TransformAxis>")  # fmt: skip
 
 
-def write_skel_legs_osim(reference: SkelReference, betas: np.ndarray, path: Path) -> Path:
-    """Write the model (see module doc) for the SKEL body ``betas``; returns ``path``."""
+def write_skel_legs_osim(
+    reference: SkelReference, betas: np.ndarray, path: Path, whole_body: bool = False
+) -> Path:
+    """Write the model (see module doc) for the SKEL body ``betas``; returns ``path``.
+
+    ``whole_body`` adds the :data:`WELDED` bodies and a ``Top.Head`` marker at the top of
+    the SKEL body's rest-pose skin, so that the model has SKEL's segment lengths and stature.
+    """
     to_osim = OPENSIM_TO_SKEL.T
     rest = reference.rest_joints(betas[None])[0]
     axes = reference.dof_axes(betas[None])[0]
     bodies, joints = [], []
-    for body, coords, dofs, sign in JOINTS:
+    for body, coords, dofs, sign in JOINTS + (WELDED if whole_body else ()):
         bodies.append(f'<Body name="{body}"><mass>5</mass><mass_center>0 0 0</mass_center>'
                       "<inertia>0.05 0.05 0.05 0 0 0</inertia></Body>")  # fmt: skip
         index = JOINT_NAMES.index(body)
@@ -87,8 +102,10 @@ def write_skel_legs_osim(reference: SkelReference, betas: np.ndarray, path: Path
             for c in (coords + TRANSLATIONS if index == 0 else coords)
         )
         parent_path = "/ground" if parent == "ground" else f"/bodyset/{parent}"
+        kind = "CustomJoint" if coords else "WeldJoint"
+        transform = f"<SpatialTransform>{''.join(xml_axes)}</SpatialTransform>" if coords else ""
         joints.append(
-            f'<CustomJoint name="{body}_joint">'
+            f'<{kind} name="{body}_joint">'
             f"<socket_parent_frame>{parent}_offset</socket_parent_frame>"
             f"<socket_child_frame>{body}_offset</socket_child_frame>"
             f"<coordinates>{coordinates}</coordinates>"
@@ -99,14 +116,22 @@ def write_skel_legs_osim(reference: SkelReference, betas: np.ndarray, path: Path
             f'<PhysicalOffsetFrame name="{body}_offset"><socket_parent>/bodyset/{body}'
             "</socket_parent><translation>0 0 0</translation><orientation>0 0 0</orientation>"
             "</PhysicalOffsetFrame></frames>"
-            f"<SpatialTransform>{''.join(xml_axes)}</SpatialTransform></CustomJoint>"
+            f"{transform}</{kind}>"
         )
+    markers = ""
+    if whole_body:
+        skin = reference.shaped_vertices(betas[None])[0]
+        top = skin[np.argmax(skin[:, 1])] - rest[JOINT_NAMES.index("head")]
+        markers = ('<MarkerSet name="markerset"><objects><Marker name="Top.Head">'
+                   f"<socket_parent_frame>/bodyset/head</socket_parent_frame>"
+                   f"<location>{_vec(to_osim @ top)}</location><fixed>true</fixed>"
+                   "</Marker></objects></MarkerSet>")  # fmt: skip
     path.write_text(
         '<?xml version="1.0" encoding="UTF-8" ?>\n<OpenSimDocument Version="40000">'
         '<Model name="skel_legs"><gravity>0 -9.80665 0</gravity>'
         f'<BodySet name="bodyset"><objects>{"".join(bodies)}</objects></BodySet>'
         f'<JointSet name="jointset"><objects>{"".join(joints)}</objects></JointSet>'
-        "</Model></OpenSimDocument>\n"
+        f"{markers}</Model></OpenSimDocument>\n"
     )
     return path
 

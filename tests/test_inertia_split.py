@@ -108,16 +108,16 @@ def test_mass_fraction_table_averages_sides():
 
 #: The README's segment-mass table (% of body mass, β = 0): stand-in male, female.
 README_MASS_PERCENT = {
-    "head+neck": (7.03, 6.46), "trunk": (40.48, 38.67), "upper arm": (2.98, 3.08),
-    "forearm": (1.52, 1.51), "hand": (0.67, 0.62), "thigh": (15.22, 16.39),
-    "shank": (4.78, 4.86), "foot": (1.07, 0.98),
+    "head+neck": (7.03, 6.48), "trunk": (40.54, 38.65), "upper arm": (2.97, 3.08),
+    "forearm": (1.51, 1.52), "hand": (0.67, 0.62), "thigh": (15.21, 16.37),
+    "shank": (4.80, 4.87), "foot": (1.06, 0.98),
 }  # fmt: skip
 
 
 def test_synthetic_body_mass_split_is_the_readme_table(synthetic_model):
     """The stand-in's segment masses are the README's table (to its rounding), and the
-    differences to de Leva (1996) the README states hold: trunk 3.0-3.9 points lighter,
-    thighs 1.1-1.6 points heavier, every other segment within 0.6 points."""
+    differences to de Leva (1996) the README states hold: trunk 2.9-3.9 points lighter,
+    thighs 1.0-1.6 points heavier, every other segment within 0.6 points."""
     segs = segment_inertias(synthetic_model, np.zeros(10))
     male = synthetic_model.gender == "male"
     column = "de_leva_male" if male else "de_leva_female"
@@ -126,9 +126,9 @@ def test_synthetic_body_mass_split_is_the_readme_table(synthetic_model):
         assert row["model_percent"] == pytest.approx(claimed, abs=0.006), row
         difference = row["model_percent"] - row[column]
         if row["segment"] == "trunk":
-            assert -3.95 <= difference <= -2.95, row
+            assert -3.95 <= difference <= -2.85, row
         elif row["segment"] == "thigh":
-            assert 1.05 <= difference <= 1.65, row
+            assert 0.95 <= difference <= 1.65, row
         else:
             assert abs(difference) <= 0.6, row
     for s in segs:

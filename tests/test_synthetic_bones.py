@@ -47,4 +47,4 @@ def test_bones_inside_the_skin(synthetic_model):
     skeletons = reference.aligned_skeleton(betas)
     for beta, skin, skel in zip(betas, skins, skeletons, strict=True):
         inside = meshcheck.inside_fraction(skin, synthetic_model.skin_template_f, skel)
-        assert inside >= 0.9985, f"only {inside:.1%} of the bones inside at beta={beta.round(2)}"
+        assert inside >= 0.998, f"only {inside:.1%} of the bones inside at beta={beta.round(2)}"

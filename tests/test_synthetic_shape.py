@@ -83,3 +83,32 @@ def test_shape_directions_follow_the_recipe(synthetic_male):
     verts = SkelReference(synthetic_male).shaped_vertices(beta)[0]
     prims = recipe.body("male", beta).primitives
     assert np.abs(implicit.field(prims, verts)).max() < 0.003
+
+
+def _lengths(reference, beta) -> dict[str, float]:
+    """Right-side segment lengths between rest joints, m."""
+    joints = reference.rest_joints(np.asarray(beta)[None])[0]
+    pairs = {"thigh": (1, 2), "shank": (2, 3), "foot": (4, 5), "upper_arm": (15, 16),
+             "forearm": (16, 18)}  # fmt: skip
+    return {k: float(np.linalg.norm(joints[b] - joints[a])) for k, (a, b) in pairs.items()}
+
+
+@pytest.mark.parametrize(
+    ("k", "longer", "shorter", "kept"),
+    [
+        (9, "shank", "thigh", ("upper_arm", "forearm", "foot")),  # knee height
+        (7, "upper_arm", "forearm", ("thigh", "shank", "foot")),  # elbow position
+        (8, "foot", None, ("thigh", "shank", "upper_arm", "forearm")),  # foot length
+    ],
+)
+def test_segment_proportions_have_their_own_directions(reference, k, longer, shorter, kept):
+    """A subject's thigh : shank and upper arm : forearm ratios, and foot length, differ from
+    the mean body's: each has a direction that moves it alone, about 3 % per unit."""
+    rest, moved = _lengths(reference, np.zeros(10)), _lengths(reference, _unit(k, 1.0))
+    assert 0.025 < moved[longer] / rest[longer] - 1.0 < 0.035
+    if shorter is not None:
+        assert moved[shorter] < rest[shorter]
+        total = rest[longer] + rest[shorter]
+        assert moved[longer] + moved[shorter] == pytest.approx(total, rel=0.003)
+    for name in kept:
+        assert moved[name] == pytest.approx(rest[name], rel=0.003), name

@@ -2,9 +2,10 @@
 
 The lengths (metres, between joint centres at the model's neutral pose) are thigh
 (hip-knee), shank (knee-ankle), foot (calcaneus-toes), pelvis width (hip-hip), upper arm
-(shoulder-elbow) and forearm (elbow-wrist) where the model has them; SKEL's come from its
-rest joints ``J(β)`` (:meth:`SkelReference.rest_joints`). A weak pull to β = 0 (0.005 per
-unit of β) keeps the shape plausible where lengths do not constrain it.
+(shoulder-elbow), forearm (elbow-wrist), shoulder width (shoulder-shoulder) and trunk
+(hip-shoulder, each side) where the model has them; SKEL's come from its rest joints
+``J(β)`` (:meth:`SkelReference.rest_joints`). All 10 β are free within ±5. A weak pull to
+β = 0 (0.005 per unit of β) keeps the shape plausible where lengths do not constrain it.
 
 Stature is a target too when the model has a head-top marker (gait2392's ``Top.Head``):
 OpenSim models carry no skin, so the model's stature is taken as the marker's height
@@ -26,11 +27,18 @@ _PRIOR = 0.005
 _BETA_LIMIT = 5.0
 
 
+#: Lengths across the trunk: (name, SKEL joint a, SKEL joint b).
+TRUNK_PAIRS = (
+    ("pelvis_width", "femur_r", "femur_l"),
+    ("shoulder_width", "humerus_r", "humerus_l"),
+    ("trunk_r", "femur_r", "humerus_r"),
+    ("trunk_l", "femur_l", "humerus_l"),
+)
+
+
 def segment_pairs(mapping: Mapping) -> list[tuple[str, str, str]]:
     """(name, SKEL joint a, SKEL joint b) of the lengths the model defines."""
-    pairs = [("pelvis_width", "femur_r", "femur_l")]
-    pairs += [lb for lb in LONG_BONES if {lb[1], lb[2]} <= set(mapping.bodies)]
-    return pairs
+    return [p for p in TRUNK_PAIRS + LONG_BONES if {p[1], p[2]} <= set(mapping.bodies)]
 
 
 def osim_lengths(model: OpenSimModel, mapping: Mapping) -> dict[str, float]:
@@ -53,21 +61,17 @@ def skel_lengths(reference: SkelReference, betas: np.ndarray, mapping: Mapping) 
 
 def stature(reference: SkelReference, betas: np.ndarray) -> float:
     """Height of the rest-pose skin (top - bottom), metres."""
-    verts = reference.shaped_vertices(np.asarray(betas)[None])[0]
-    return float(verts[:, 1].max() - verts[:, 1].min())
+    return float(_heights(reference, np.asarray(betas)[None])[0][0])
 
 
-def _ankle_heights(reference: SkelReference, betas: np.ndarray) -> np.ndarray:
-    """Mean ankle (talus) centre height above the sole of rest-pose SKEL bodies (B,), m."""
-    verts = reference.shaped_vertices(betas)
-    joints = reference.rest_joints(betas)
-    index = [JOINT_NAMES.index("talus_r"), JOINT_NAMES.index("talus_l")]
-    return joints[:, index, 1].mean(axis=1) - verts[:, :, 1].min(axis=1)
-
-
-def _statures(reference: SkelReference, betas: np.ndarray) -> np.ndarray:
-    verts = reference.shaped_vertices(betas)
-    return verts[:, :, 1].max(axis=1) - verts[:, :, 1].min(axis=1)
+def _heights(reference: SkelReference, betas: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Rest-pose SKEL bodies ``betas`` (B, 10): stature and mean ankle (talus) centre
+    height above the sole, each (B,), m."""
+    verts = reference.shaped_vertices(betas)[:, :, 1]
+    joints = reference.rest_joints(betas)[:, :, 1]
+    ankle = joints[:, [JOINT_NAMES.index("talus_r"), JOINT_NAMES.index("talus_l")]].mean(1)
+    sole = verts.min(axis=1)
+    return verts.max(axis=1) - sole, ankle - sole
 
 
 def head_above_ankles(model: OpenSimModel, mapping: Mapping) -> float | None:
@@ -84,7 +88,7 @@ def model_stature(reference: SkelReference, model: OpenSimModel, betas: np.ndarr
     above = head_above_ankles(model, Mapping.of(model))
     if above is None:
         return None
-    return above + float(_ankle_heights(reference, np.asarray(betas)[None])[0])
+    return above + float(_heights(reference, np.asarray(betas)[None])[1][0])
 
 
 def fit_betas(reference: SkelReference, model: OpenSimModel) -> np.ndarray:
@@ -94,11 +98,10 @@ def fit_betas(reference: SkelReference, model: OpenSimModel) -> np.ndarray:
     above = head_above_ankles(model, mapping)
 
     def residual(x: np.ndarray, rows: np.ndarray) -> np.ndarray:
-        lengths = skel_lengths(reference, x, mapping)
-        parts = [(lengths - target) / target, _PRIOR * x]
+        parts = [(skel_lengths(reference, x, mapping) - target) / target, _PRIOR * x]
         if above is not None:
-            height = above + _ankle_heights(reference, x)
-            parts.append(((_statures(reference, x) - height) / height)[:, None])
+            heights, ankles = _heights(reference, x)
+            parts.append(((heights - above - ankles) / (above + ankles))[:, None])
         return np.concatenate(parts, axis=1)
 
     bound = np.full(NUM_BETAS, _BETA_LIMIT)

@@ -52,9 +52,9 @@ SHAPE_PARAMETERS = (
     "hip width (+3 % per unit)",
     "torso length (+3 % per unit)",
     "arm length (+3 % per unit)",
-    "arm girth (+6 % per unit)",
-    "leg girth (+5 % per unit)",
-    "belly (abdomen depth, +1.5 cm per unit)",
+    "elbow position (upper arm +3 % per unit, forearm shorter by as much: arm length kept)",
+    "foot size (+3 % per unit: the foot scales about the ankle, which rises with it)",
+    "knee height (thigh -3 % per unit, shank longer by as much: leg length kept)",
 )
 
 # Per gender: radius factor, shoulder-joint and hip-joint half-widths and pelvis half-width
@@ -130,22 +130,23 @@ def body(gender: str, betas: np.ndarray | None = None) -> Body:
     hip_w = 1.0 + 0.03 * b[4]
     torso_len = 1.0 + 0.03 * b[5]
     arm_len = 1.0 + 0.03 * b[6]
-    arm_girth = girth * (1.0 + 0.06 * b[7])
-    leg_girth = girth * (1.0 + 0.05 * b[8])
-    belly = 0.015 * b[9]
+    elbow_shift = 0.03 * b[7]
+    foot_scale = 1.0 + 0.03 * b[8]
+    knee_shift = -0.03 * b[9]
     u = height / 1.75  # length unit: proportions below are for a 1.75 m body
+    uf = u * foot_scale  # the same for the foot, which scales uniformly about the ankle
 
     # --- legs (heights relative to the hip joint centres, which lie 6 cm below the pelvis)
     hip_y = -0.06 * u
     # The hip joints sit at a fixed fraction of the pelvis breadth, which girth widens.
     hip_x = g["hip"] * height * hip_w * (1.0 + 0.8 * (girth / g["girth"] - 1.0))
-    thigh = fr["thigh"] * height * leg_len
-    shank = fr["shank"] * height * leg_len
+    thigh = fr["thigh"] * height * leg_len * (1.0 + knee_shift)
+    shank = fr["shank"] * height * leg_len - (thigh - fr["thigh"] * height * leg_len)
     knee_dx, ankle_dx = 0.040 * u, 0.046 * u  # slight abduction: a gap between the legs
     joints = np.zeros((24, 3))
     # Pelvis joint at the origin: joint 0 stays (0, 0, 0).
     foot_len = fr["foot"] * height
-    ankle_h = fr["ankle_height"] * height
+    ankle_h = fr["ankle_height"] * height * foot_scale
     for sign, (femur, tibia, talus, calcn, toes) in (
         (-1.0, (1, 2, 3, 4, 5)),
         (1.0, (6, 7, 8, 9, 10)),
@@ -154,8 +155,8 @@ def body(gender: str, betas: np.ndarray | None = None) -> Body:
         joints[tibia] = (sign * (hip_x + knee_dx), hip_y - thigh, 0.012 * u)
         ankle = (sign * (hip_x + ankle_dx), hip_y - thigh - shank, -0.005 * u)
         joints[talus] = ankle
-        joints[calcn] = np.add(ankle, (sign * 0.006 * u, -0.040 * u, -0.045 * u))
-        joints[toes] = np.add(ankle, (sign * 0.010 * u, -ankle_h + 0.018 * u, 0.135 * u))
+        joints[calcn] = np.add(ankle, (sign * 0.006 * uf, -0.040 * uf, -0.045 * uf))
+        joints[toes] = np.add(ankle, (sign * 0.010 * uf, -ankle_h + 0.018 * uf, 0.135 * uf))
     floor_y = joints[3, 1] - ankle_h
 
     # --- spine and head (heights above the pelvis joint scale with torso length)
@@ -172,8 +173,8 @@ def body(gender: str, betas: np.ndarray | None = None) -> Body:
     joints[13] = spine(0.470, -0.055)  # head: cervicothoracic junction (C7/T1)
     shoulder_y = trunk(0.455, 0.0)[1]
     gh_x = g["shoulder"] * height * shoulder_w
-    upper_arm = fr["upper_arm"] * height * arm_len
-    forearm = fr["forearm"] * height * arm_len
+    upper_arm = fr["upper_arm"] * height * arm_len * (1.0 + elbow_shift)
+    forearm = fr["forearm"] * height * arm_len - (upper_arm - fr["upper_arm"] * height * arm_len)
     hand = fr["hand"] * height * arm_len
     for sign, (scap, hum, ulna, radius, hnd) in (
         (-1.0, (14, 15, 16, 17, 18)),
@@ -231,8 +232,8 @@ def body(gender: str, betas: np.ndarray | None = None) -> Body:
         )  # deltoid
     ells.append(
         (
-            trunk(0.105, 0.030) + (0, 0, 1.2 * belly),
-            (0.120 * u * girth, 0.095 * u, 0.075 * u * girth + 0.5 * belly),
+            trunk(0.105, 0.030),
+            (0.120 * u * girth, 0.095 * u, 0.075 * u * girth),
             11,
         )
     )
@@ -277,8 +278,8 @@ def body(gender: str, betas: np.ndarray | None = None) -> Body:
             (
                 joints[hum] + (-sign * 0.010 * u, 0.0, 0.0),
                 joints[ulna],
-                0.054 * u * arm_girth,
-                0.042 * u * arm_girth,
+                0.054 * u * girth,
+                0.042 * u * girth,
                 up,
                 1.15,
                 hum,
@@ -288,8 +289,8 @@ def body(gender: str, betas: np.ndarray | None = None) -> Body:
             (
                 joints[ulna],
                 joints[hnd],
-                0.042 * u * arm_girth,
-                0.029 * u * arm_girth,
+                0.042 * u * girth,
+                0.029 * u * girth,
                 up,
                 1.15,
                 ulna,
@@ -297,7 +298,7 @@ def body(gender: str, betas: np.ndarray | None = None) -> Body:
         )
         lateral = np.array([sign, 0.0, 0.0])
         normal = np.cross(ACROSS, lateral) * -sign  # palm normal (up, tilted with the roll)
-        wrist_r = 0.034 * u * arm_girth / g["girth"]  # the wrist follows the forearm
+        wrist_r = 0.034 * u * girth / g["girth"]  # the wrist follows the forearm
         knuckle = joints[hnd] + lateral * 0.50 * hand + (0.0, -0.004 * u, 0.0)
         tip = joints[hnd] + lateral * (hand - 0.028 * u) + (0.0, -0.012 * u, 0.0)
         caps.append(
@@ -319,14 +320,14 @@ def body(gender: str, betas: np.ndarray | None = None) -> Body:
     ):
         # The thigh grows outward: its top moves laterally as it thickens, so that the
         # gap between the thighs stays open for every shape.
-        r_top = 0.088 * u * leg_girth
+        r_top = 0.088 * u * girth
         grow = r_top - 0.088 * u * g["girth"]
         caps.append(
             (
                 joints[femur] + (sign * grow, 0.010 * u, -0.005 * u),
                 joints[tibia],
                 r_top,
-                0.056 * u * leg_girth,
+                0.056 * u * girth,
                 fwd,
                 1.0,
                 femur,
@@ -336,33 +337,33 @@ def body(gender: str, betas: np.ndarray | None = None) -> Body:
             (
                 joints[tibia],
                 joints[talus] + (0.0, 0.02 * u, 0.0),
-                0.056 * u * leg_girth,
-                0.033 * u * leg_girth,
+                0.056 * u * girth,
+                0.033 * u * girth,
                 fwd,
                 1.0,
                 tibia,
             )
         )
         calf = joints[tibia] + 0.30 * (joints[talus] - joints[tibia]) + (0.0, 0.0, -0.020 * u)
-        ells.append((calf, np.array([0.045 * u, 0.090 * u, 0.045 * u]) * leg_girth, tibia))
+        ells.append((calf, np.array([0.045 * u, 0.090 * u, 0.045 * u]) * girth, tibia))
         ankle = joints[talus]
-        heel = np.array([ankle[0], floor_y + 0.034 * u, ankle[2] - 0.040 * u])
+        heel = np.array([ankle[0], floor_y + 0.034 * uf, ankle[2] - 0.040 * uf])
         toe_tip = np.array(
             [
-                ankle[0] + sign * 0.012 * u,
-                floor_y + 0.020 * u,
-                ankle[2] - 0.040 * u + foot_len - 0.034 * u - 0.020 * u,
+                ankle[0] + sign * 0.012 * uf,
+                floor_y + 0.020 * uf,
+                ankle[2] + (foot_len - 0.094 * u) * foot_scale,
             ]
         )
-        mtp = joints[toes]
-        caps.append((heel, mtp + (0.0, 0.004 * u, 0.0), 0.034 * u, 0.030 * u, up, 1.25, calcn))
-        caps.append((mtp + (0.0, 0.004 * u, 0.0), toe_tip, 0.040 * u, 0.021 * u, up, 1.7, toes))
+        mtp = joints[toes] + (0.0, 0.004 * uf, 0.0)
+        caps.append((heel, mtp, 0.034 * uf, 0.030 * uf, up, 1.25, calcn))
+        caps.append((mtp, toe_tip, 0.040 * uf, 0.021 * uf, up, 1.7, toes))
         caps.append(
             (
-                ankle + (0.0, 0.010 * u, 0.0),
-                heel + (0.0, 0.010 * u, 0.020 * u),
-                0.036 * u,
-                0.034 * u,
+                ankle + (0.0, 0.010 * uf, 0.0),
+                heel + (0.0, 0.010 * uf, 0.020 * uf),
+                0.036 * uf,
+                0.034 * uf,
                 fwd,
                 1.2,
                 talus,
