@@ -21,8 +21,10 @@ clip offline and keeps several candidate histories alive:
   give target units). The first child of every survivor draws no new noise. The nominal
   controls of a survivor are, with ``lead`` (default), the greedy inverse-dynamics
   controller's own prediction over the window from the survivor's state
-  (:class:`~.tracker.GreedyLead`: its torques and states as servo controls), so the
-  search explores around a controller that already balances; without it, the fixed
+  (:class:`~.tracker.GreedyLead`: its torques and states as servo controls; for the
+  ``leaders`` cheapest survivors, the others share the cheapest one's, since each lead
+  costs a Python-stepped simulation of the window), so the search explores around a
+  controller that already balances; without it, the fixed
   nominal plan (:func:`.mpc.nominal_controls`: servo targets at the reference with the
   greedy controller's torques at the reference states as feed-forward).
 - **Followed reference.** The clip passes its swing feet a few mm above the floor; the
@@ -78,8 +80,9 @@ class BeamSettings:
     start with one of ``perturbed``) or ``arm_noise`` × it (the others), in servo target
     units; the parent's offset carried over times ``decay``; ``omega`` rad/s the servos'
     bandwidth; ``clearance`` m the least mid-swing foot height of the followed reference
-    (:mod:`.clearance`, 0: the clip's own); ``lead``: each survivor's nominal controls are
-    the greedy controller's prediction from its state (else the fixed nominal plan);
+    (:mod:`.clearance`, 0: the clip's own); ``lead``: the nominal controls of the
+    ``leaders`` cheapest survivors are the greedy controller's prediction from their
+    states, the others take the cheapest one's (without ``lead``: the fixed nominal plan);
     ``threads`` rollout threads; ``seed`` of the noise."""
 
     survivors: int = 4
@@ -91,13 +94,14 @@ class BeamSettings:
     omega: float = 40.0
     clearance: float = 0.03
     lead: bool = True
+    leaders: int = 4
     threads: int = 2
     seed: int = 0
     perturbed: tuple[str, ...] = PERTURBED_JOINTS
 
     def __post_init__(self) -> None:
-        if self.survivors < 1 or self.threads < 1:
-            raise ValueError(f"beam survivors and threads must be >= 1: {self}")
+        if self.survivors < 1 or self.threads < 1 or self.leaders < 1:
+            raise ValueError(f"beam survivors, leaders and threads must be >= 1: {self}")
         if self.samples < 2 * self.survivors:
             raise ValueError(f"beam samples must be >= 2 x survivors, got {self.samples} "
                              f"for {self.survivors} survivors")  # fmt: skip
@@ -112,7 +116,8 @@ class BeamSettings:
             "survivors": self.survivors, "samples_per_window": self.samples,
             "window_s": self.window, "noise_rad": self.noise, "arm_noise_rad": self.arm_noise,
             "decay": self.decay, "servo_omega_rad_s": self.omega,
-            "swing_clearance_m": self.clearance, "greedy_lead": self.lead, "seed": self.seed,
+            "swing_clearance_m": self.clearance, "greedy_lead": self.lead,
+            "leaders": self.leaders, "seed": self.seed,
         }}  # fmt: skip
 
 
@@ -220,7 +225,9 @@ class BeamSearch:
                 old = offsets[parents][:, None]
                 plans = np.repeat(self.nominal[None, begin : begin + length], k + 1, axis=0)
                 for row in range(k if self.lead is not None else 0):
-                    if np.isfinite(costs[row]):
+                    if row >= s.leaders:  # the cheapest survivor's lead serves the rest
+                        plans[row] = plans[0]
+                    elif np.isfinite(costs[row]):
                         plans[row] = self.lead(states[row], begin, length)
                 controls = plans[parents] + old + (new[:, None] - old) * ramp
                 out_states, out_sensors = runner.rollout(
