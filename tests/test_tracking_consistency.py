@@ -6,9 +6,8 @@ import dataclasses
 
 import mujoco
 import numpy as np
-from tracking_fixtures import standing_clip, walk, walk_body
+from tracking_fixtures import standing_clip, walk_body
 
-from skel2mjcf.tracking import track, tracking_report
 from skel2mjcf.tracking.consistency import ROOT_FILTER, root_filter
 from skel2mjcf.tracking.controller import RESIDUAL_TIME, TrackingController, capped_residual
 from skel2mjcf.tracking.layout import ModelLayout
@@ -73,14 +72,3 @@ def test_residual_never_pulls_down_and_follows_a_step_through_its_low_pass() -> 
     # after ten time constants, within 1e-4 of the step; never beyond it
     np.testing.assert_allclose(applied, step, rtol=1e-4)
     assert np.all(applied <= step)
-
-
-def test_consistent_walk_needs_a_small_residual() -> None:
-    report = tracking_report(track(walk(), walk_body(), residual=True, duration=0.5,
-                                   consistent=True))  # fmt: skip
-    before = report["raw_reference_residual_force_pct_bw"]["mean"]
-    after = report["reference_residual_force_pct_bw"]["mean"]
-    # measured: 13.6 -> 2.1 % BW, and 3.3 % BW applied with a 7.6 mm joint error
-    assert after < 0.25 * before
-    assert report["residual_force_mean_pct_bw"] < 5.0
-    assert report["mean_joint_error_mm"] < 15.0 and not report["fell"]

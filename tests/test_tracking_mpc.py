@@ -99,7 +99,10 @@ def test_consistent_reference_has_a_smaller_residual() -> None:
                                    consistent=True))  # fmt: skip
     before = report["raw_reference_residual_force_pct_bw"]["mean"]
     after = report["reference_residual_force_pct_bw"]["mean"]
-    assert after < 0.85 * before
+    # measured: 13.5 -> 2.1 % BW, and 3.3 % BW applied with a 7.6 mm joint error
+    assert after < 0.25 * before
+    assert report["residual_force_mean_pct_bw"] < 5.0
+    assert report["mean_joint_error_mm"] < 15.0 and not report["fell"]
     assert 0.0 < report["max_root_offset_mm"] < 100.0
 
 
