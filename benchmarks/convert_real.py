@@ -25,6 +25,7 @@ import argparse
 import json
 import time
 import warnings
+from dataclasses import replace
 
 import numpy as np
 from scipy.spatial.transform import Rotation
@@ -43,7 +44,7 @@ SEGMENTS = ("thigh", "shank", "upper_arm", "forearm")
 
 
 def _file_coordinates(path: str, model: OpenSimModel) -> dict[str, np.ndarray]:
-    table = read_table(path, model.coordinates)
+    table = read_table(path, model.coordinates).evenly_sampled()  # as convert reads it
     degrees = rotations_in_degrees(table, list(model.rotational), None)
     return {
         c: np.deg2rad(table.column(c)) if degrees and c in model.rotational else table.column(c)
@@ -140,8 +141,7 @@ def main() -> None:
     result["treadmill"] = report["treadmill"]
     if args.treadmill:
         belt = -report["treadmill"]["stance_foot_speed_m_s"]
-        moved, _ = convert_motion(args.motion, ConversionOptions(
-            osim=args.osim, treadmill_speed=belt))  # fmt: skip
+        moved, _ = convert_motion(args.motion, replace(options, treadmill_speed=belt))
         result["treadmill"]["belt_speed_used_m_s"] = belt
         result["treadmill"]["stance_foot_speed_with_belt_m_s"] = treadmill_guess(
             moved, model

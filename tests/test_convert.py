@@ -154,8 +154,9 @@ def test_treadmill_is_detected_and_the_belt_added(reference) -> None:
     guess = treadmill_guess(belt, reference.model)
     assert guess.likely and guess.travel_speed < 0.05
     # The belt's speed shows up one to one in the stance foot's (talus) speed, which is
-    # small overground (the talus rises and rolls forward a little during stance).
-    assert abs(overground.stance_foot_speed) < 0.2
+    # small overground (the talus rises and rolls forward a little during stance): 0.08 m/s
+    # in single support; 0.14 m/s when double support counted, the pushing-off foot too.
+    assert abs(overground.stance_foot_speed) < 0.1
     assert guess.stance_foot_speed == pytest.approx(overground.stance_foot_speed - speed, abs=1e-6)
     assert guess.foot_angle_deg < 20.0  # the stance foot moves back along heel-to-toe
     back = add_belt(belt, speed, reference.model)
@@ -191,6 +192,26 @@ def test_floor_puts_a_lifted_walk_back_on_the_floor(reference) -> None:
     own = floor_offset(walk, reference.model)
     assert 0.002 <= own <= 0.012
     assert floor_offset(lifted, reference.model) == pytest.approx(own + 0.05, abs=1e-9)
+
+
+def test_floor_ignores_a_step_cut_before_the_foot_is_flat() -> None:
+    """Two whole steps, one cut by the clip's start 0.12 s before its lowest point, and a
+    heel landing at +1.6 cm, still coming down as the clip ends: the landing is not a
+    floor contact, the other cut step is."""
+    from skel2mjcf.convert.postprocess import floor_offset
+
+    fps, n = 100.0, 300
+    height = np.full((n, 2), 0.08)
+    height[:40, 0] = 0.0005 * np.abs(np.arange(40) - 12)  # right foot, lowest at frame 12
+    height[100:160, 0] = 0.0  # a whole right step
+    height[60:120, 1] = 0.002  # a whole left step (so fewer than three whole ones)
+    height[285:, 0] = 0.02 - 0.0003 * np.arange(15)  # heel landing
+    feet = np.zeros((n, 2, 3))
+    feet[..., 1] = height
+    lowest = step_minima(feet, fps)
+    assert sorted(lowest) == pytest.approx([0.0, 0.0, 0.002])
+    clip = MotionClip(np.zeros((n, 46)), np.zeros((n, 3)), np.zeros(10), fps, "male")
+    assert floor_offset(clip, None, feet) == pytest.approx(0.0)
 
 
 def test_console_lists_are_cut_short() -> None:

@@ -11,7 +11,7 @@ from skel2mjcf.cli import main
 from skel2mjcf.convert.pipeline import ConversionOptions, convert_motion, load_clip_for_tracking
 from skel2mjcf.model_source import load_model
 from skel2mjcf.reference import SkelReference
-from skel2mjcf.skeleton import DOF_NAMES
+from skel2mjcf.skeleton import DOF_NAMES, DOF_RANGES
 
 pytest.importorskip("opensim", reason="opensim is not installed (pip install skel2mjcf[opensim])")
 
@@ -22,9 +22,10 @@ FITTED = [0, 1, 2, 3, 4, 5, 6, 7, 10, 11, 12, 13, 14]
 FPS = 50.0
 
 
-def _walk(n: int = 60) -> tuple[np.ndarray, np.ndarray]:
-    """A smooth, walking-like SKEL motion inside SKEL's ranges (rad, m)."""
-    t = np.arange(n) / FPS
+def _walk(n: int = 60, fps: float = FPS) -> tuple[np.ndarray, np.ndarray]:
+    """A smooth, walking-like SKEL motion inside SKEL's ranges (rad, m), ``n`` frames at
+    ``fps`` Hz."""
+    t = np.arange(n) / fps
     phase = 2 * np.pi * 1.0 * t
     poses = np.zeros((n, 46))
     poses[:, 0] = 0.05 * np.sin(phase)
@@ -85,6 +86,23 @@ def test_round_trip_skel_to_opensim_file_to_skel(tmp_path, reference, legs) -> N
     assert np.abs(clip.trans - trans).max() < 1e-3
     assert report["segment_errors"]["tibia_r"]["orientation_deg_max"] < 0.2
     assert report["scale_to_skel"] == pytest.approx(1.0, abs=1e-9)
+
+
+def test_clipped_knee_is_smooth_and_inside_its_range(tmp_path, reference, legs) -> None:
+    """A file whose knee hyperextends (to -0.5 rad) is clipped at SKEL's limit. The fitted
+    clip is filtered once more and put back inside the ranges, so the kink where the knee
+    meets its limit is rounded off: 81 rad/s² peak at 200 Hz, 314 unfiltered."""
+    fps, n = 200.0, 200
+    poses, trans = _walk(n, fps)
+    poses[:, 6] = 0.5 * np.sin(2 * np.pi * np.arange(n) / fps)
+    mot = tmp_path / "hyper.mot"
+    columns = _degrees(opensim_coordinates(reference, np.zeros(10), poses, trans))
+    _write_mot(mot, columns, np.arange(n) / fps, "inDegrees=yes\n")
+    clip, report = convert_motion(mot, ConversionOptions(osim=str(legs)))
+    assert report["clipped_dofs_frames"]["knee_angle_r"] > 50
+    assert np.all(clip.poses[:, 3:] >= DOF_RANGES[3:, 0])
+    assert np.all(clip.poses[:, 3:] <= DOF_RANGES[3:, 1])
+    assert report["peak_hinge_acceleration_rad_s2"] < 150.0
 
 
 def test_simm_file_without_indegrees_is_read_as_degrees(tmp_path, reference, legs) -> None:

@@ -172,6 +172,41 @@ def test_mot_nonuniform_time_is_resampled(tmp_path) -> None:
     assert np.allclose(clip.poses[:, DOF_NAMES.index("knee_angle_r")], np.deg2rad(np.arange(6)))
 
 
+def test_mot_quirks_of_public_files_are_read_with_a_note(tmp_path) -> None:
+    """OpenSim's own example files state a row count they do not have (the column-name
+    line counted as a row) and RRA writes its last frame twice: read, with a note each."""
+    path = tmp_path / "quirks.mot"
+    path.write_text(
+        "nRows=5\ninDegrees=no\nendheader\ntime\tknee_angle_r\n"
+        "0 0\n0.01 0.1\n0.02 0.2\n0.02 0.2000000001\n"
+    )
+    with pytest.warns(MotionFileWarning) as caught:
+        clip = read_mot(path)
+    notes = " ".join(str(w.message) for w in caught)
+    assert "nrows=5, file has 4 rows" in notes and "1 repeated row(s) (t=0.02 s)" in notes
+    assert clip.n_frames == 3 and clip.fps == pytest.approx(100.0)
+    knee = clip.poses[:, DOF_NAMES.index("knee_angle_r")]
+    np.testing.assert_allclose(knee, [0.0, 0.1, 0.2])
+
+
+def test_table_with_uneven_time_steps_is_evenly_resampled(tmp_path) -> None:
+    """CMC writes the steps of its variable-step integrator: ``convert`` interpolates the
+    coordinates onto as many even steps over the same span, keeping the motion in time."""
+    from skel2mjcf.motion.opensim_table import read_table
+
+    times = 0.5 + np.linspace(0.0, 1.0, 41) ** 2  # steps from 0.6 ms to 49 ms
+    path = tmp_path / "cmc.sto"
+    _write_table(path, ["time", "hip_flexion_r"], np.column_stack([times, 2.0 * times]),
+                 header="inDegrees=no")  # fmt: skip
+    table = read_table(path).evenly_sampled()
+    assert "uneven time steps" in table.notes[-1] and "40 Hz" in table.notes[-1]
+    np.testing.assert_allclose(table.times, np.linspace(0.5, 1.5, 41), atol=1e-12)
+    np.testing.assert_allclose(table.column("hip_flexion_r"), 2.0 * table.times, atol=1e-7)
+    even = tmp_path / "even.sto"
+    _write_table(even, ["time", "hip_flexion_r"], np.column_stack([table.times, table.times]))
+    assert read_table(even).evenly_sampled().notes == []
+
+
 @pytest.mark.filterwarnings("ignore:.*missing coordinates")
 def test_mot_bad_files(tmp_path) -> None:
     t = np.arange(4) / 50.0
@@ -179,20 +214,22 @@ def test_mot_bad_files(tmp_path) -> None:
     cases = {
         "noend.mot": "inDegrees=yes\ntime\tknee_angle_r\n0 0\n",
         "notime.mot": "inDegrees=yes\nendheader\nframe\tknee_angle_r\n0 0\n",
-        "rows.mot": "nRows=9\ninDegrees=no\nendheader\ntime\tknee_angle_r\n0 0\n0.1 0\n",
+        "columns.mot": "nColumns=3\ninDegrees=no\nendheader\ntime\tknee_angle_r\n0 0\n0.1 0\n",
         "truncated.mot": "inDegrees=no\nendheader\ntime\tknee_angle_r\n0 0\n0.1\n",
         "nan.mot": "inDegrees=no\nendheader\ntime\tknee_angle_r\n0 0\n0.1 nan\n",
         "backwards.mot": "inDegrees=no\nendheader\ntime\tknee_angle_r\n0 0\n0.1 0\n0.05 0\n",
+        "same_time.mot": "inDegrees=no\nendheader\ntime\tknee_angle_r\n0 0\n0.1 0\n0.1 1\n",
         "single.mot": "inDegrees=no\nendheader\ntime\tknee_angle_r\n0 0\n",
         "dup.mot": "inDegrees=no\nendheader\ntime\tknee_angle_r\tknee_angle_r\n0 0 0\n",
     }
     messages = {
         "noend.mot": "endheader",
         "notime.mot": "'time'",
-        "rows.mot": "nrows=9",
+        "columns.mot": "ncolumns=3",
         "truncated.mot": "line 5",
         "nan.mot": "NaN",
         "backwards.mot": "not increasing",
+        "same_time.mot": "not increasing",
         "single.mot": "two rows",
         "dup.mot": "duplicate",
     }

@@ -35,7 +35,7 @@ from skel2mjcf.motion.opensim_mot import COORDINATES
 from skel2mjcf.motion.opensim_table import read_table, rotations_in_degrees
 from skel2mjcf.motion.resample import unwrap_pelvis
 from skel2mjcf.reference import SkelReference
-from skel2mjcf.skeleton import NUM_BETAS
+from skel2mjcf.skeleton import DOF_RANGES, NUM_BETAS
 
 #: Fewest SKEL coordinate names that make a file a BSM file.
 BSM_MIN_COLUMNS = 30
@@ -81,7 +81,7 @@ def _opensim_clip(path: Path, options: ConversionOptions, model: SkelModel, repo
     from skel2mjcf.convert.opensim_model import OpenSimModel
 
     osim = OpenSimModel(options.osim)
-    table = read_table(path, osim.coordinates)
+    table = read_table(path, osim.coordinates).evenly_sampled()
     degrees = rotations_in_degrees(table, list(osim.rotational), options.in_degrees)
     mapped = [c for c in table.columns if c in osim.coordinates]
     if not mapped:
@@ -125,10 +125,17 @@ def _opensim_clip(path: Path, options: ConversionOptions, model: SkelModel, repo
         report["mass_kg"] = osim.mass  # the subject's body: fitted β and the model's mass
     report["notes"] += table.notes
     gender = options.gender
-    return clip_from_file(
+    clip = clip_from_file(
         path, poses=unwrap_pelvis(fit.solution.poses), trans=fit.solution.trans,
         fps=round(table.fps, 6), betas=betas, gender=gender, source=str(path),
-    ), float(table.times[0])  # fmt: skip
+    )  # fmt: skip
+    # The same filter once more on the fitted clip: each frame is solved on its own, and
+    # what the solver leaves (0.1 mm, 0.1° from frame to frame) is 50 m/s² at 1 kHz.
+    smooth = _filtered(clip, options.lowpass_hz)
+    inside = np.clip(smooth.poses[:, 3:], DOF_RANGES[3:, 0], DOF_RANGES[3:, 1])
+    return smooth.replace(poses=np.concatenate([smooth.poses[:, :3], inside], 1)), float(
+        table.times[0]
+    )
 
 
 def _filtered(clip: MotionClip, cutoff: float) -> MotionClip:

@@ -10,11 +10,16 @@
   clip into steps (runs of at least ``MIN_STEP_S`` in which a foot is within
   ``STEP_BAND`` of the clip's lowest point; flight phases of running and a swinging toe
   brushing the band fall out); each step's lowest point is where that foot touched the
-  floor. The offset is the median of those step minima (steps cut by the clip's ends are
-  left out when at least three whole ones remain).
+  floor. The offset is the median of those step minima. Steps cut by the clip's ends are
+  left out when at least three whole ones remain, and always when their lowest point lies
+  within ``MIN_STEP_S`` of the cut: a foot landing as the clip ends has only touched with
+  its heel, a foot leaving as it starts only with its toes, and both sit higher than the
+  foot flat on the floor.
 * :func:`treadmill_guess` / :func:`add_belt` — a trial whose pelvis hardly travels while
   the foot on the floor moves backwards is a treadmill trial; adding the belt speed along
-  the walking direction turns it into overground motion.
+  the walking direction turns it into overground motion. The foot on the floor is the
+  lower foot in single support (within ``CONTACT_HEIGHT`` of the clip's lowest point while
+  the other foot is higher); its talus gives the speed.
 """
 
 from __future__ import annotations
@@ -80,15 +85,24 @@ def step_minima(feet: np.ndarray, fps: float) -> np.ndarray:
     """Lowest height of each step (see module doc) from :func:`foot_heights`' output."""
     band = feet[..., 1].min() + STEP_BAND
     shortest = max(2, round(MIN_STEP_S * fps))
+    last = len(feet) - 1
     whole, cut = [], []
     for f in range(2):
         height = feet[:, f, 1]
         down = height < band
         breaks = np.flatnonzero(np.diff(down.astype(int)) != 0) + 1
         for run in np.split(np.arange(len(height)), breaks):
-            if down[run[0]] and len(run) >= shortest:
-                edge = run[0] == 0 or run[-1] == len(height) - 1
-                (cut if edge else whole).append(height[run].min())
+            if not down[run[0]] or len(run) < shortest:
+                continue
+            lowest = run[np.argmin(height[run])]
+            # frames from the lowest point to each end of the clip the step is cut by
+            to_cut = ([lowest] if run[0] == 0 else []) + (
+                [last - lowest] if run[-1] == last else []
+            )
+            if not to_cut:
+                whole.append(height[lowest])
+            elif min(to_cut) >= shortest:
+                cut.append(height[lowest])
     return np.array(whole if len(whole) >= 3 else whole + cut)
 
 
@@ -140,10 +154,14 @@ def treadmill_guess(
                             skeleton_mesh=False)  # fmt: skip
     talus = np.where(side[:, None] == 0, out.joints[:, 3], out.joints[:, 8])
     toes = np.where(side[:, None] == 0, out.joints[:, 5], out.joints[:, 10])
-    down = lowest[:, 1] - lowest[:, 1].min() < CONTACT_HEIGHT
+    floor = lowest[:, 1].min()
+    down = lowest[:, 1] - floor < CONTACT_HEIGHT
+    # single support only: in double support the lower foot may be the one pushing off,
+    # its toes on the floor and its talus already moving forward
+    other_up = feet[np.arange(len(side)), 1 - side, 1] - floor > CONTACT_HEIGHT
     velocity = np.gradient(talus, axis=0) * clip.fps
     same = np.r_[side[1:] == side[:-1], False] & np.r_[False, side[1:] == side[:-1]]
-    stance = down & same
+    stance = down & other_up & same
     if stance.sum() < 3:
         return TreadmillGuess(travel_speed, 0.0, float("nan"), False)
     v = velocity[stance]

@@ -35,7 +35,7 @@ import numpy as np
 from skel2mjcf.model import SkelModel
 from skel2mjcf.model_source import load_model
 from skel2mjcf.motion.clip import MotionClip, MotionFileError, MotionFileWarning, clip_from_file
-from skel2mjcf.motion.opensim_table import read_table, rotations_in_degrees
+from skel2mjcf.motion.opensim_table import is_uneven, read_table, rotations_in_degrees
 from skel2mjcf.motion.resample import resample_at
 from skel2mjcf.motion.world import z_up_to_y_up
 from skel2mjcf.reference import SkelReference
@@ -43,8 +43,6 @@ from skel2mjcf.skeleton import DOF_NAMES, NUM_BETAS
 
 TRANS_COLUMNS = ("pelvis_tx", "pelvis_ty", "pelvis_tz")
 COORDINATES = DOF_NAMES + TRANS_COLUMNS
-#: Relative tolerance on the spacing of the time column (fraction of one frame).
-UNIFORM_TOLERANCE = 1e-3
 
 
 def bsm_ground(model: SkelModel, betas: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -117,7 +115,6 @@ def read_mot(
         poses = np.deg2rad(poses)
 
     times = table[:, 0]  # increasing, at least two (checked by read_table)
-    steps = np.diff(times)
     fps = round((len(times) - 1) / (times[-1] - times[0]), 6)
     file_betas = _header_betas(path, header)
     if betas is None:
@@ -136,7 +133,7 @@ def read_mot(
         gender=gender,
         source=str(path),
     )
-    if np.max(np.abs(steps - steps.mean())) > UNIFORM_TOLERANCE * steps.mean():
+    if is_uneven(times):
         warnings.warn(
             f"{path}: time steps are not uniform; resampled to {fps:g} fps", MotionFileWarning, 2
         )

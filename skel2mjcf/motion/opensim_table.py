@@ -12,14 +12,18 @@ OpenSim's RRA/CMC ``Kinematics_q.sto`` files say ``inDegrees=no`` but hold degre
 same test catches them. An explicit ``in_degrees`` always wins.
 
 Repeated column names (SIMM files repeat force and marker columns) are kept once, with a
-note, unless a repeated name is a coordinate the caller needs (then it is an error).
+note, unless a repeated name is a coordinate the caller needs (then it is an error). A
+row repeating the previous one exactly (RRA's last frame) is dropped, and a row count in
+the header that the file does not have is noted; both happen in OpenSim's own examples.
+Uneven time steps (CMC results: a variable-step integrator) are detected by
+:func:`is_uneven`; :meth:`CoordinateTable.evenly_sampled` interpolates onto even ones.
 Times keep the file's start time (``times[0]`` need not be 0).
 """
 
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -30,6 +34,9 @@ from skel2mjcf.motion.clip import MotionFileError
 RADIAN_LIMIT = 2.0 * np.pi
 #: Header keys giving the row / column counts (OpenSim and SIMM spellings).
 _ROW_KEYS = ("nrows", "datarows")
+#: Largest deviation of a time step from the mean step, as a fraction of it, of a table
+#: that counts as evenly sampled.
+UNIFORM_TOLERANCE = 1e-3
 _COLUMN_KEYS = ("ncolumns", "datacolumns")
 
 
@@ -56,6 +63,25 @@ class CoordinateTable:
     def fps(self) -> float:
         """Mean frame rate from the time column, Hz."""
         return (len(self.times) - 1) / (self.times[-1] - self.times[0])
+
+    def evenly_sampled(self) -> CoordinateTable:
+        """This table linearly interpolated onto as many evenly spaced times over the same
+        span (so at :attr:`fps`), with a note; itself when already even."""
+        if not is_uneven(self.times):
+            return self
+        steps = np.diff(self.times)
+        even = np.linspace(self.times[0], self.times[-1], len(self.times))
+        values = np.column_stack([np.interp(even, self.times, v) for v in self.values.T])
+        note = (f"uneven time steps ({1000 * steps.min():.2g}-{1000 * steps.max():.2g} ms): "
+                f"resampled to {self.fps:.6g} Hz")  # fmt: skip
+        return replace(self, times=even, values=values, notes=[*self.notes, note])
+
+
+def is_uneven(times: np.ndarray) -> bool:
+    """Whether the time steps of ``times`` (N,) s deviate from their mean by more than
+    :data:`UNIFORM_TOLERANCE` of it."""
+    steps = np.diff(times)
+    return bool(np.max(np.abs(steps - steps.mean())) > UNIFORM_TOLERANCE * steps.mean())
 
 
 def _header(path: Path, lines: list[str]) -> tuple[dict[str, str], int]:
@@ -95,7 +121,11 @@ def _rows(path: Path, lines: list[str], start: int) -> tuple[list[str], np.ndarr
     return names, table
 
 
-def _check_counts(path: Path, header: dict[str, str], n_rows: int, n_columns: int) -> None:
+def _check_counts(
+    path: Path, header: dict[str, str], n_rows: int, n_columns: int, notes: list[str]
+) -> None:
+    """A stated column count must match; a stated row count that does not is noted (public
+    OpenSim files count the column-name line as a row, or state a stale count)."""
     for keys, actual in ((_ROW_KEYS, n_rows), (_COLUMN_KEYS, n_columns)):
         for key in keys:
             if key in header:
@@ -104,8 +134,28 @@ def _check_counts(path: Path, header: dict[str, str], n_rows: int, n_columns: in
                 except (ValueError, IndexError) as exc:
                     problem = f"{key} is not an integer: {header[key]!r}"
                     raise MotionFileError(path, problem) from exc
-                if stated != actual:
+                if stated == actual:
+                    continue
+                if key in _COLUMN_KEYS:
                     raise MotionFileError(path, f"header says {key}={stated}, file has {actual}")
+                notes.append(f"header says {key}={stated}, file has {actual} rows: read them all")
+
+
+def _drop_repeated_rows(path: Path, table: np.ndarray, notes: list[str]) -> np.ndarray:
+    """``table`` without rows that repeat the previous row (same time, values within
+    1e-6: RRA writes its last frame twice); any other time that does not increase is an
+    error."""
+    times = table[:, 0]
+    same = np.isclose(table[1:], table[:-1], rtol=0.0, atol=1e-6).all(axis=1)
+    repeat = np.r_[False, same & (times[1:] == times[:-1])]
+    if np.any(repeat):
+        notes.append(f"ignored {int(repeat.sum())} repeated row(s) (t={times[repeat][0]:g} s)")
+        table = table[~repeat]
+    steps = np.diff(table[:, 0])
+    if np.any(steps <= 0):
+        row = int(np.argmax(steps <= 0)) + 1
+        raise MotionFileError(path, f"time is not increasing at row {row} (t={table[row, 0]!r})")
+    return table
 
 
 def read_table(path: str | os.PathLike, coordinates: tuple[str, ...] = ()) -> CoordinateTable:
@@ -117,8 +167,8 @@ def read_table(path: str | os.PathLike, coordinates: tuple[str, ...] = ()) -> Co
         raise MotionFileError(path, f"cannot read file ({exc})") from exc
     header, end = _header(path, lines)
     names, table = _rows(path, lines, end + 1)
-    _check_counts(path, header, table.shape[0], len(names))
-    notes = []
+    notes: list[str] = []
+    _check_counts(path, header, table.shape[0], len(names), notes)
     keep, seen, repeated = [], set(), []
     for index, name in enumerate(names[1:], start=1):
         if name in seen:
@@ -129,17 +179,13 @@ def read_table(path: str | os.PathLike, coordinates: tuple[str, ...] = ()) -> Co
     clashing = sorted(set(repeated) & set(coordinates))
     if clashing:
         raise MotionFileError(path, f"duplicate coordinate columns: {', '.join(clashing)}")
-    if table.shape[0] < 2:
-        raise MotionFileError(path, "need at least two rows to know the frame rate")
     if repeated:
         notes.append(f"ignored repeated columns: {', '.join(sorted(set(repeated)))}")
-    times = table[:, 0]
-    steps = np.diff(times)
-    if np.any(steps <= 0):
-        row = int(np.argmax(steps <= 0)) + 1
-        raise MotionFileError(path, f"time is not increasing at row {row} (t={times[row]!r})")
+    table = _drop_repeated_rows(path, table, notes)
+    if table.shape[0] < 2:
+        raise MotionFileError(path, "need at least two rows to know the frame rate")
     return CoordinateTable(
-        path, tuple(names[i] for i in keep), times, table[:, keep], header, notes
+        path, tuple(names[i] for i in keep), table[:, 0], table[:, keep], header, notes
     )
 
 
