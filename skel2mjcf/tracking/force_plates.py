@@ -21,9 +21,10 @@ import os
 import re
 import xml.etree.ElementTree as ElementTree
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
+
+from skel2mjcf.motion.opensim_table import read_table
 
 #: Vertical force (N) above which a plate counts as loaded (for the side assignment).
 LOADED_FORCE = 20.0
@@ -44,27 +45,19 @@ class ForcePlates:
 
 
 def read_force_plates(path: str | os.PathLike) -> ForcePlates:
-    """The plates of an OpenSim ``.mot``/``.sto`` file (header up to ``endheader``, then the
-    column names and rows; row counts in the header are not trusted: some public files
-    state more rows than they have). Raises ``ValueError`` with a one-line message when
-    the file has no ``ground_force_v*`` columns."""
-    path = Path(path)
-    lines = path.read_text().splitlines()
-    try:
-        start = next(i for i, line in enumerate(lines) if line.strip().lower() == "endheader")
-    except StopIteration:
-        raise ValueError(f"{path}: no 'endheader' line; not an OpenSim table") from None
-    body = [line.split() for line in lines[start + 1 :] if line.strip()]
-    names, rows = body[0], np.array(body[1:], dtype=float)
-    columns = {name: rows[:, k] for k, name in enumerate(names)}
+    """The plates of an OpenSim ``.mot``/``.sto`` file
+    (:func:`~skel2mjcf.motion.opensim_table.read_table`). Raises ``ValueError`` with a
+    one-line message when the file has no ``ground_force_vy`` columns."""
+    table = read_table(path)
+    names = table.columns
     prefixes = sorted({m.group(1) for n in names if (m := re.fullmatch(r"(.*)ground_force_vy", n))})
     if not prefixes:
         raise ValueError(f"{path}: no ground_force_vy columns; not a force-plate file")
-    force = {p: np.stack([columns[f"{p}ground_force_v{a}"] for a in "xyz"], axis=1)
+    force = {p: np.stack([table.column(f"{p}ground_force_v{a}") for a in "xyz"], axis=1)
              for p in prefixes}  # fmt: skip
-    point = {p: np.stack([columns[f"{p}ground_force_p{a}"] for a in "xyz"], axis=1)
+    point = {p: np.stack([table.column(f"{p}ground_force_p{a}") for a in "xyz"], axis=1)
              for p in prefixes}  # fmt: skip
-    return ForcePlates(columns[names[0]], force, point)
+    return ForcePlates(np.asarray(table.times, dtype=float), force, point)
 
 
 def plates_from_loads(path: str | os.PathLike) -> dict[str, str]:
