@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 from tracking_fixtures import standing_clip, walk, walk_body
 
-from skel2mjcf.tracking.controller import TrackingController
+from skel2mjcf.tracking.controller import CONTACT_DAMPING, TrackingController, floor_contacts
 from skel2mjcf.tracking.layout import ModelLayout
-from skel2mjcf.tracking.reference import reference_motion
+from skel2mjcf.tracking.reference import PLANTED_HEIGHT, reference_motion
 from skel2mjcf.tracking.tracker import scene_model, track
 
 
@@ -89,3 +89,32 @@ def test_layout_reads_the_generated_model() -> None:
         servo = build(body.betas, model=body.model, skin=False, bones=False,
                       actuators="position")  # fmt: skip
         ModelLayout.from_model(servo.compile(), servo.mapping)
+
+
+def test_hovering_contacts_are_not_braked() -> None:
+    """A planted foot's contact reported from CONTACT_HEIGHT away, not touching yet, gets no
+    slip-stop row: at the walk's reference states the plan moves such a point (landing
+    heel, rising toe) as the reference does, not by the braking ``-CONTACT_DAMPING·v_n``
+    that held the heel above the floor at heel strike and the toe on it at push-off (which
+    made the push-off load rock step to step). Bound: the plan's normal acceleration of
+    the point is within a quarter of the braking's distance from the reference's."""
+    _, model, floor, layout, reference = _setup("walk")
+    controller = TrackingController(model, layout, reference, floor, residual=False)
+    jac, jac_dot = np.zeros((3, model.nv)), np.zeros((3, model.nv))
+    checked = 0
+    for step in range(12, 36, 4):
+        data = _state(model, reference, step)
+        command = controller(data, step)
+        planted = reference.clearance[step] < PLANTED_HEIGHT
+        for body, point, normal, _, _, dist in floor_contacts(model, data, floor):
+            mujoco.mj_jac(model, data, jac, None, point, body)
+            speed = normal @ jac @ data.qvel
+            if not planted[body] or dist <= 0.001 or abs(speed) < 0.1:
+                continue
+            mujoco.mj_jacDot(model, data, jac_dot, None, point, body)
+            planned = normal @ (jac @ command.acceleration + jac_dot @ data.qvel)
+            wanted = normal @ (jac @ reference.qacc[step] + jac_dot @ data.qvel)
+            braking = -CONTACT_DAMPING * speed
+            assert abs(planned - wanted) < 0.25 * abs(braking - wanted)
+            checked += 1
+    assert checked >= 3

@@ -43,8 +43,12 @@ Each control step, at the simulated state ``(q, v)``:
    ``ROOT_LINEAR_ACCELERATION``/``ROOT_ANGULAR_ACCELERATION``, hinges: per
    ``HINGE_ACCELERATION`` or per ``HINGE_TORQUE`` of the generalized force it needs,
    ``M_ii·x_i``, whichever is stricter, so that the trunk, which moves the most mass, bends
-   least); and the contact points' acceleration ``J·(a + x) + J̇·v``, which should stop
-   their sliding (``-CONTACT_DAMPING·v_c``, per ``SLIP_ACCELERATION``). The body balances
+   least); and the touching contact points' acceleration ``J·(a + x) + J̇·v``, which should
+   stop their sliding (``-CONTACT_DAMPING·v_c``, per ``SLIP_ACCELERATION``). A contact
+   reported from ``CONTACT_HEIGHT`` away that does not touch yet gets no such row: holding
+   its point still would brake a landing heel above the floor, which then takes no load
+   and leaves the push-off foot alone with the body's weight, its ankle saturating and
+   its load rocking between toe corners step to step. The body balances
    by what the floor can push, and the joints give way where that costs least. Whatever
    root force is still left changes the root acceleration (by ``-H_rr⁻¹·left``, ``H_rr``
    the root block of the slope of ``τ(a)``; the hinges are corrected for it).
@@ -349,8 +353,9 @@ class TrackingController:
             np.hstack([np.diag(self.acceleration_weight()), np.zeros((nx, nw + nu))]),
         ]
         rhs = [-scale * force[free], np.zeros(nu), np.zeros(nx)]
-        if contacts:
-            jac, bias, velocity = self.contact_motion(data, contacts)
+        touching = [c for c in contacts if c[5] <= 0]
+        if touching:
+            jac, bias, velocity = self.contact_motion(data, touching)
             rows.append(np.hstack([jac[:, free], np.zeros((jac.shape[0], nw + nu))])
                         / SLIP_ACCELERATION)  # fmt: skip
             rhs.append((-CONTACT_DAMPING * velocity - bias - jac @ acc) / SLIP_ACCELERATION)
