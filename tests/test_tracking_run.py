@@ -68,15 +68,16 @@ def test_reported_joint_error_is_the_simulated_bodies_distance_to_the_reference(
 
 def test_walk_without_residual_keeps_its_feet() -> None:
     """The walk's first second without any residual: no fall (the whole-body balance of the
-    controller; the full clip falls at 2.8 s, a 2 s slice at 1.8 s), joints within a few cm
-    on average (measured: 59 mm; the contact-free residual plan of before fell at 1.04 s)."""
+    controller; the full clip falls at 2.5 s), joints within a few cm on average (measured:
+    30 mm; 59 mm while contacts not yet touching were held still; the contact-free residual
+    plan of before fell at 1.04 s)."""
     report = _walk_report(False)
     assert report["residual_force_mean_pct_bw"] == 0.0  # nothing applied
-    # what the contacts cannot supply of the reference's root wrench: measured 395 % of body
+    # what the contacts cannot supply of the reference's root wrench: measured 164 % of body
     # weight on average (the clip's accelerations ask for more than feet on a floor give)
-    assert report["unmet_root_force_pct_bw"]["mean"] == pytest.approx(395.3, rel=0.2)
+    assert report["unmet_root_force_pct_bw"]["mean"] == pytest.approx(164.1, rel=0.2)
     assert not report["fell"] and report["seconds_tracked"] == pytest.approx(SLICE)
-    assert report["mean_joint_error_mm"] < 80.0
+    assert report["mean_joint_error_mm"] < 45.0
 
 
 def test_command_line_writes_the_report(tmp_path) -> None:
