@@ -56,7 +56,7 @@ def test_replaying_the_chosen_controls_reproduces_the_searched_states() -> None:
 
 def test_search_never_ends_worse_than_its_nominal_plan_and_applies_no_force() -> None:
     """The chosen history costs at most what the fixed nominal plan does (measured over
-    0.3 s with 8 rollouts per window: 0.0072 against 0.0283, joints 22.0 mm mean), and
+    0.3 s with 8 rollouts per window: 0.0095 against 0.0283, joints 24.4 mm mean), and
     nothing but the motors and the floor acts."""
     result = _searched()
     assert result.plan.cost <= result.plan.nominal_cost

@@ -85,16 +85,16 @@ class BeamSettings:
     states, the others take the cheapest one's (without ``lead``: the fixed nominal plan);
     ``threads`` rollout threads; ``seed`` of the noise."""
 
-    survivors: int = 4
-    samples: int = 128
+    survivors: int = 16
+    samples: int = 256
     window: float = 0.1
     noise: float = 0.1
     arm_noise: float = 0.02
-    decay: float = 0.5
+    decay: float = 0.9
     omega: float = 40.0
     clearance: float = 0.03
     lead: bool = True
-    leaders: int = 4
+    leaders: int = 1
     threads: int = 2
     seed: int = 0
     perturbed: tuple[str, ...] = PERTURBED_JOINTS
