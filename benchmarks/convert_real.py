@@ -34,7 +34,7 @@ from skel2mjcf.convert.frames import to_skel
 from skel2mjcf.convert.opensim_fit import LONG_BONES, Mapping
 from skel2mjcf.convert.opensim_model import OpenSimModel
 from skel2mjcf.convert.pipeline import ConversionOptions, convert_motion
-from skel2mjcf.convert.postprocess import foot_heights, step_minima, treadmill_guess
+from skel2mjcf.convert.postprocess import foot_heights, step_lows, treadmill_guess
 from skel2mjcf.model_source import load_model
 from skel2mjcf.motion.opensim_table import read_table, rotations_in_degrees
 from skel2mjcf.reference import SkelReference
@@ -86,7 +86,7 @@ def floor_contact(clip, model) -> dict:
     """Lowest foot skin point of each step, m (0 = touching the floor). The steps are the
     floor fit's own (a foot within 3 cm of the clip's lowest point for 0.1 s or more), so
     a step that floats above the floor counts too."""
-    lows = [float(v) for v in step_minima(foot_heights(clip, model), clip.fps)]
+    lows = [float(v) for v in step_lows(foot_heights(clip, model), clip.fps)[1]]
     return {"steps": len(lows), "step_lowest_m": lows,
             "worst_step_lowest_m": max(lows, key=abs) if lows else None,
             "mean_abs_step_lowest_m": float(np.mean(np.abs(lows))) if lows else None}  # fmt: skip

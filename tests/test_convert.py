@@ -9,7 +9,7 @@ from skel2mjcf.cli import main
 from skel2mjcf.convert.fit import Targets, fit_poses
 from skel2mjcf.convert.frames import OPENSIM_TO_SKEL, to_skel
 from skel2mjcf.convert.pipeline import ConversionOptions, convert_motion
-from skel2mjcf.convert.postprocess import foot_heights, lowpass, step_minima
+from skel2mjcf.convert.postprocess import foot_heights, lowpass, step_lows
 from skel2mjcf.model_source import load_model
 from skel2mjcf.motion import MotionClip, write_mot
 from skel2mjcf.motion.opensim_table import read_table, rotations_in_degrees
@@ -127,7 +127,7 @@ def test_bsm_file_round_trip(tmp_path, reference) -> None:
     assert floored.trans[:, 1] == pytest.approx(trans[:, 1] - report["floor_offset_m"])
     feet = foot_heights(floored, reference.model)
     # Random poses have no foot resting 0.1 s: the clip's lowest foot point goes on y = 0.
-    assert len(step_minima(feet, floored.fps)) == 0
+    assert len(step_lows(feet, floored.fps)[1]) == 0
     assert feet[..., 1].min() == pytest.approx(0.0, abs=1e-9)
 
 
@@ -186,12 +186,31 @@ def test_floor_puts_a_lifted_walk_back_on_the_floor(reference) -> None:
     from skel2mjcf.convert.postprocess import floor_offset
     from skel2mjcf.motion import read_motion
 
-    # The bundled walk's steps bottom out 0.2 cm (left) and 1.1-1.2 cm (right) above y = 0.
+    # The bundled walk's steps bottom out 0.22-0.23 cm above y = 0; its swinging feet dip
+    # to 1.1 cm for 0.11 s, which is no step (the other foot is lower all along).
     walk = read_motion(demo_walk_path()).slice(0, 150)
     lifted = walk.replace(trans=walk.trans + [0.0, 0.05, 0.0])
     own = floor_offset(walk, reference.model)
-    assert 0.002 <= own <= 0.012
+    assert 0.0018 <= own.min() and own.max() <= 0.0027
     assert floor_offset(lifted, reference.model) == pytest.approx(own + 0.05, abs=1e-9)
+
+
+def test_floor_follows_a_drifting_walk_step_by_step(reference) -> None:
+    """IK results drift: the same walk sinking 8 cm over the clip gets every step's lowest
+    foot point back onto y = 0 within 1 mm."""
+    from skel2mjcf.bundled import demo_walk_path
+    from skel2mjcf.convert.postprocess import floor_offset
+    from skel2mjcf.motion import read_motion
+
+    walk = read_motion(demo_walk_path())
+    sinking = -0.08 * walk.times / walk.times[-1]
+    drifted = walk.replace(trans=walk.trans + sinking[:, None] * [0.0, 1.0, 0.0])
+    offset = floor_offset(drifted, reference.model)
+    floored = drifted.replace(trans=drifted.trans - offset[:, None] * [0.0, 1.0, 0.0])
+    _, lows = step_lows(foot_heights(floored, reference.model), floored.fps)
+    assert len(lows) >= 6 and np.abs(lows).max() < 0.001
+    _, before = step_lows(foot_heights(drifted, reference.model), drifted.fps)
+    assert np.ptp(before) > 0.04  # what a single shift would have left
 
 
 def test_floor_ignores_a_step_cut_before_the_foot_is_flat() -> None:
@@ -200,18 +219,19 @@ def test_floor_ignores_a_step_cut_before_the_foot_is_flat() -> None:
     floor contact, the other cut step is."""
     from skel2mjcf.convert.postprocess import floor_offset
 
-    fps, n = 100.0, 300
+    fps, n = 100.0, 200
     height = np.full((n, 2), 0.08)
     height[:40, 0] = 0.0005 * np.abs(np.arange(40) - 12)  # right foot, lowest at frame 12
     height[100:160, 0] = 0.0  # a whole right step
     height[60:120, 1] = 0.002  # a whole left step (so fewer than three whole ones)
-    height[285:, 0] = 0.02 - 0.0003 * np.arange(15)  # heel landing
+    height[185:, 0] = 0.02 - 0.0003 * np.arange(15)  # heel landing
     feet = np.zeros((n, 2, 3))
     feet[..., 1] = height
-    lowest = step_minima(feet, fps)
-    assert sorted(lowest) == pytest.approx([0.0, 0.0, 0.002])
+    frames, lowest = step_lows(feet, fps)
+    assert list(frames) == [12, 60, 100] and lowest == pytest.approx([0.0, 0.002, 0.0])
     clip = MotionClip(np.zeros((n, 46)), np.zeros((n, 3)), np.zeros(10), fps, "male")
-    assert floor_offset(clip, None, feet) == pytest.approx(0.0)
+    offset = floor_offset(clip, None, feet)  # about the three, not the landing
+    assert -1e-9 <= offset.min() and offset.max() <= 0.002
 
 
 def test_console_lists_are_cut_short() -> None:

@@ -130,7 +130,8 @@ def summary(report: dict) -> str:
                      + (", ".join(f"{k} {v}" for k, v in clipped.items()) or "none"))  # fmt: skip
     t = report["treadmill"]
     lines.append(
-        f"floor offset {100 * report['floor_offset_m']:.1f} cm, foot skating "
+        f"floor offset {100 * report['floor_offset_m']:.1f} cm (varies by "
+        f"{100 * report['floor_drift_m']:.1f} cm), foot skating "
         f"{100 * report['foot_skating_max_m']:.1f} cm, penetration "
         f"{1000 * report['floor_penetration_m']:.1f} mm, peak root acceleration "
         f"{report['peak_root_acceleration_m_s2']:.1f} m/s², peak hinge "

@@ -184,6 +184,8 @@ def convert_motion(
     report["start_time_s"] = start_time
     report["lowpass_hz"] = options.lowpass_hz
     feet = foot_heights(clip, model)  # the lowest vertices do not change below
+    offset = floor_offset(clip, model, feet) if options.floor == "auto" else np.zeros(len(feet))
+    feet[..., 1] -= offset[:, None]  # heights on the floor, for the treadmill guess too
     guess = treadmill_guess(clip, model, feet)
     report["treadmill"] = {
         "likely": guess.likely, "pelvis_travel_speed_m_s": guess.travel_speed,
@@ -200,11 +202,9 @@ def convert_motion(
         clip = add_belt(clip, options.treadmill_speed, model)
         after = treadmill_guess(clip, model, feet)
         report["treadmill"]["stance_foot_speed_with_belt_m_s"] = after.stance_foot_speed
-    offset = 0.0
-    if options.floor == "auto":
-        offset = floor_offset(clip, model, feet)
-        clip = clip.replace(trans=clip.trans - np.array([0.0, offset, 0.0]))
-    report["floor_offset_m"] = offset
+    clip = clip.replace(trans=clip.trans - offset[:, None] * [0.0, 1.0, 0.0])
+    report["floor_offset_m"] = float(np.median(offset))
+    report["floor_drift_m"] = float(np.ptp(offset))
     contact = contact_report(clip, model)
     report["foot_skating_max_m"] = contact.max_skating
     report["floor_penetration_m"] = contact.penetration

@@ -5,16 +5,22 @@
   choice for gait kinematics (Winter, *Biomechanics and Motor Control of Human Movement*,
   4th ed., 2009, ch. 2). It is applied to the file's coordinates before anything is
   differentiated.
-* :func:`floor_offset` — the vertical shift that puts the feet on ``y = 0``. The lowest
-  foot skin point of each frame (pose correctives off, as MuJoCo has none) splits the
-  clip into steps (runs of at least ``MIN_STEP_S`` in which a foot is within
-  ``STEP_BAND`` of the clip's lowest point; flight phases of running and a swinging toe
-  brushing the band fall out); each step's lowest point is where that foot touched the
-  floor. The offset is the median of those step minima. Steps cut by the clip's ends are
-  left out when at least three whole ones remain, and always when their lowest point lies
-  within ``MIN_STEP_S`` of the cut: a foot landing as the clip ends has only touched with
-  its heel, a foot leaving as it starts only with its toes, and both sit higher than the
-  foot flat on the floor.
+* :func:`floor_offset` — the vertical shift, per frame, that puts the feet on ``y = 0``.
+  The lowest foot skin point of each frame (pose correctives off, as MuJoCo has none)
+  splits the clip into steps: runs of at least ``MIN_STEP_S`` in which a foot is within
+  ``STEP_BAND`` of the lowest foot point within ``BAND_WINDOW_S`` and, at some time in the
+  run, the lower foot (flight phases of running, and a swinging foot dipping low while the
+  other one stands, fall out). Each step's lowest point is where that foot touched the
+  floor. IK and RRA results drift up or down by centimetres over a trial (Hamner's RRA
+  running trial sinks about 2 cm a step), so one shift cannot put every step on the floor:
+  the shift is the least-squares straight line through the steps' lowest points over time
+  (constant for one step); a line has no kink to turn into a root acceleration. A line
+  leaves the left-right differences of a walk alone (a curve through every step would have
+  to jump between overlapping stances). Steps cut by the clip's ends are left out when at
+  least three whole ones remain, and always when their lowest point lies within
+  ``MIN_STEP_S`` of the cut: a foot landing as the clip ends has only touched with its
+  heel, a foot leaving as it starts only with its toes, and both sit higher than the foot
+  flat on the floor.
 * :func:`treadmill_guess` / :func:`add_belt` — a trial whose pelvis hardly travels while
   the foot on the floor moves backwards is a treadmill trial; adding the belt speed along
   the walking direction turns it into overground motion. The foot on the floor is the
@@ -27,6 +33,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.ndimage import minimum_filter1d
 from scipy.signal import butter, filtfilt
 
 from skel2mjcf.model import SkelModel
@@ -37,8 +44,12 @@ from skel2mjcf.reference import SkelReference
 DEFAULT_CUTOFF_HZ = 6.0
 FILTER_ORDER = 4
 EDGE_PERIODS = 3.0
-#: Height band above the clip's lowest foot point in which a foot counts as down, m.
+#: Height band above the lowest foot point within ``BAND_WINDOW_S`` in which a foot
+#: counts as down, m.
 STEP_BAND = 0.03
+#: Window for that lowest point, s: local, so that a clip drifting up or down keeps its
+#: steps (at least one foot stands in any half second of walking or running).
+BAND_WINDOW_S = 0.5
 #: Shortest stay of a foot in the band that counts as a step, s (stance lasts longer
 #: even in sprinting).
 MIN_STEP_S = 0.1
@@ -81,9 +92,11 @@ def foot_heights(clip: MotionClip, model: SkelModel) -> np.ndarray:
     return lowest
 
 
-def step_minima(feet: np.ndarray, fps: float) -> np.ndarray:
-    """Lowest height of each step (see module doc) from :func:`foot_heights`' output."""
-    band = feet[..., 1].min() + STEP_BAND
+def step_lows(feet: np.ndarray, fps: float) -> tuple[np.ndarray, np.ndarray]:
+    """Frame and height (m) of each step's lowest point (see module doc), in time order,
+    from :func:`foot_heights`' output."""
+    window = max(1, round(BAND_WINDOW_S * fps))
+    band = minimum_filter1d(feet[..., 1].min(axis=1), window, mode="nearest") + STEP_BAND
     shortest = max(2, round(MIN_STEP_S * fps))
     last = len(feet) - 1
     whole, cut = [], []
@@ -94,24 +107,38 @@ def step_minima(feet: np.ndarray, fps: float) -> np.ndarray:
         for run in np.split(np.arange(len(height)), breaks):
             if not down[run[0]] or len(run) < shortest:
                 continue
+            if np.all(height[run] > feet[run, 1 - f, 1]):
+                continue  # never the lower foot: swinging past while the other one stands
             lowest = run[np.argmin(height[run])]
             # frames from the lowest point to each end of the clip the step is cut by
             to_cut = ([lowest] if run[0] == 0 else []) + (
                 [last - lowest] if run[-1] == last else []
             )
             if not to_cut:
-                whole.append(height[lowest])
+                whole.append((lowest, height[lowest]))
             elif min(to_cut) >= shortest:
-                cut.append(height[lowest])
-    return np.array(whole if len(whole) >= 3 else whole + cut)
+                cut.append((lowest, height[lowest]))
+    steps = sorted(whole if len(whole) >= 3 else whole + cut)
+    return np.array([k for k, _ in steps], dtype=int), np.array([h for _, h in steps])
 
 
-def floor_offset(clip: MotionClip, model: SkelModel, feet: np.ndarray | None = None) -> float:
-    """Height (m) to subtract from ``trans[:, 1]`` so that the stance foot touches y = 0."""
-    minima = step_minima(foot_heights(clip, model) if feet is None else feet, clip.fps)
-    if len(minima) == 0:  # no foot stays down long enough: the lowest point goes on y = 0
-        return float((foot_heights(clip, model) if feet is None else feet)[..., 1].min())
-    return float(np.median(minima))
+def floor_offset(clip: MotionClip, model: SkelModel, feet: np.ndarray | None = None) -> np.ndarray:
+    """Height (m) to subtract from ``trans[:, 1]`` in each frame (N,) so that the stance
+    foot touches y = 0 in every step (see module doc)."""
+    feet = foot_heights(clip, model) if feet is None else feet
+    frames, lows = step_lows(feet, clip.fps)
+    if len(lows) == 0:  # no foot stays down long enough: the lowest point goes on y = 0
+        return np.full(clip.n_frames, feet[..., 1].min())
+    return _trend(frames, lows, clip.n_frames)
+
+
+def _trend(frames: np.ndarray, heights: np.ndarray, n: int) -> np.ndarray:
+    """(n,) least-squares straight line through ``heights`` at ``frames`` (one step, or
+    all at one frame: constant)."""
+    if np.ptp(frames) == 0:
+        return np.full(n, heights.mean())
+    slope, intercept = np.polyfit(frames, heights, 1)
+    return intercept + slope * np.arange(n)
 
 
 def walking_direction(clip: MotionClip, reference: SkelReference) -> np.ndarray:
