@@ -69,12 +69,17 @@ def _axis_xml(name: str, axis: np.ndarray, coordinate: str | None, scale: float 
 
 
 def write_skel_legs_osim(
-    reference: SkelReference, betas: np.ndarray, path: Path, whole_body: bool = False
+    reference: SkelReference,
+    betas: np.ndarray,
+    path: Path,
+    whole_body: bool = False,
+    head_marker: bool = True,
 ) -> Path:
     """Write the model (see module doc) for the SKEL body ``betas``; returns ``path``.
 
-    ``whole_body`` adds the :data:`WELDED` bodies and a ``Top.Head`` marker at the top of
-    the SKEL body's rest-pose skin, so that the model has SKEL's segment lengths and stature.
+    ``whole_body`` adds the :data:`WELDED` bodies and (with ``head_marker``) a ``Top.Head``
+    marker at the top of the SKEL body's rest-pose skin, so that the model has SKEL's
+    segment lengths and stature.
     """
     to_osim = OPENSIM_TO_SKEL.T
     rest = reference.rest_joints(betas[None])[0]
@@ -119,7 +124,7 @@ def write_skel_legs_osim(
             f"{transform}</{kind}>"
         )
     markers = ""
-    if whole_body:
+    if whole_body and head_marker:
         skin = reference.shaped_vertices(betas[None])[0]
         top = skin[np.argmax(skin[:, 1])] - rest[JOINT_NAMES.index("head")]
         markers = ('<MarkerSet name="markerset"><objects><Marker name="Top.Head">'

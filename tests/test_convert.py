@@ -131,12 +131,20 @@ def test_bsm_file_round_trip(tmp_path, reference) -> None:
     assert feet[..., 1].min() == pytest.approx(0.0, abs=1e-9)
 
 
-def test_convert_cli_refuses_opensim_file_without_model(tmp_path, capsys) -> None:
+@pytest.mark.parametrize(
+    ("extra", "named"),
+    [((), "--osim"), (("--stature", "1.8"), "--fit-betas"),
+     (("--fit-betas", "--osim", "MODEL", "--stature", "180"), "metres")],
+)  # fmt: skip
+def test_convert_cli_refuses_bad_options(tmp_path, capsys, extra, named) -> None:
     path = tmp_path / "ik.mot"
     path.write_text("inDegrees=yes\nendheader\ntime\tknee_angle_r\tarm_flex_r\n0 1 2\n0.1 1 2\n")
-    status = main(["convert", str(path), "--out", str(tmp_path / "c.npz")])
+    model = tmp_path / "model.osim"
+    model.write_text("<OpenSimDocument/>")
+    extra = [str(model) if e == "MODEL" else e for e in extra]
+    status = main(["convert", str(path), "--out", str(tmp_path / "c.npz"), *extra])
     assert status == 2
-    assert "--osim" in capsys.readouterr().err
+    assert named in capsys.readouterr().err
     assert not (tmp_path / "c.npz").exists()
 
 

@@ -53,3 +53,24 @@ def test_fitted_body_has_the_models_segment_lengths_and_stature(
     assert skel_stature(reference, fitted) == pytest.approx(
         skel_stature(reference, betas), abs=0.01
     )
+
+
+@pytest.mark.parametrize("change", (-0.03, 0.03))
+def test_measured_stature_is_met_where_the_model_has_no_head(tmp_path, reference, change) -> None:
+    """A model without a head-top marker says nothing of the head's size; the subject's
+    measured height 3 cm off the β body's own must then be met within 5 mm, with every
+    segment length still within 3 % (the trunk gives way least: its lengths see the
+    shoulders, not the head)."""
+    betas = SUBJECTS[0]
+    path = write_skel_legs_osim(reference, betas, tmp_path / "body.osim", whole_body=True,
+                                head_marker=False)  # fmt: skip
+    model = OpenSimModel(path)
+    assert model_stature(reference, model, betas) is None
+    mapping = Mapping.of(model)
+    wanted = osim_lengths(model, mapping)
+    measured = skel_stature(reference, betas) + change
+    fitted = fit_betas(reference, model, stature_m=measured)
+    assert skel_stature(reference, fitted) == pytest.approx(measured, abs=0.005)
+    got = skel_lengths(reference, fitted[None], mapping)[0]
+    for (name, length), value in zip(wanted.items(), got, strict=True):
+        assert value == pytest.approx(length, rel=0.03), name

@@ -7,10 +7,14 @@ The lengths (metres, between joint centres at the model's neutral pose) are thig
 ``J(β)`` (:meth:`SkelReference.rest_joints`). All 10 β are free within ±5. A weak pull to
 β = 0 (0.005 per unit of β) keeps the shape plausible where lengths do not constrain it.
 
-Stature is a target too when the model has a head-top marker (gait2392's ``Top.Head``):
-OpenSim models carry no skin, so the model's stature is taken as the marker's height
-above the ankle centres at the neutral pose plus SKEL's own ankle height above its sole
-(the marker's radius, about 1 cm, is not removed). Residuals are relative errors.
+Stature (the rest-pose skin's height, m) is a target too: the subject's measured
+standing height when it is given (``stature_m``, what a gait lab records), or else, when
+the model has a head-top marker (gait2392's ``Top.Head``), the model's own. OpenSim models
+carry no skin, so the model's stature is taken as the marker's height above the ankle
+centres at the neutral pose plus SKEL's own ankle height above its sole (the marker's
+radius, about 1 cm, is not removed). Models without such a marker (Hamner's, Rajagopal's)
+leave the head's size to the shape space's proportions: given the stature, the fit trades
+it against the trunk lengths. Residuals are relative errors.
 """
 
 from __future__ import annotations
@@ -24,6 +28,9 @@ from skel2mjcf.reference import SkelReference
 from skel2mjcf.skeleton import JOINT_NAMES, NUM_BETAS
 
 _PRIOR = 0.005
+#: Weight of a measured stature against each segment length's (relative errors): it is
+#: the one measurement of the head and neck, which no segment length sees.
+MEASURED_STATURE_WEIGHT = 10.0
 _BETA_LIMIT = 5.0
 
 
@@ -91,16 +98,22 @@ def model_stature(reference: SkelReference, model: OpenSimModel, betas: np.ndarr
     return above + float(_heights(reference, np.asarray(betas)[None])[1][0])
 
 
-def fit_betas(reference: SkelReference, model: OpenSimModel) -> np.ndarray:
-    """β (10,) whose segment lengths best match ``model``'s (see module doc)."""
+def fit_betas(
+    reference: SkelReference, model: OpenSimModel, stature_m: float | None = None
+) -> np.ndarray:
+    """β (10,) whose segment lengths best match ``model``'s, and whose stature matches
+    ``stature_m`` (m) if given, else the model's head-top marker if it has one (see module
+    doc)."""
     mapping = Mapping.of(model)
     target = np.array(list(osim_lengths(model, mapping).values()))
     above = head_above_ankles(model, mapping)
 
     def residual(x: np.ndarray, rows: np.ndarray) -> np.ndarray:
         parts = [(skel_lengths(reference, x, mapping) - target) / target, _PRIOR * x]
-        if above is not None:
-            heights, ankles = _heights(reference, x)
+        heights, ankles = _heights(reference, x)
+        if stature_m is not None:
+            parts.append((MEASURED_STATURE_WEIGHT * (heights - stature_m) / stature_m)[:, None])
+        elif above is not None:
             parts.append(((heights - above - ankles) / (above + ankles))[:, None])
         return np.concatenate(parts, axis=1)
 

@@ -37,6 +37,9 @@ def add_conversion_arguments(parser: argparse.ArgumentParser, *, body: bool = Tr
         group.add_argument("--gender", choices=GENDERS, help="SKEL body (default: male)")
     group.add_argument("--fit-betas", action="store_true",
                        help="fit β to the .osim's segment lengths; take its mass")  # fmt: skip
+    group.add_argument("--stature", type=float, metavar="M",
+                       help="with --fit-betas: the subject's measured standing height, m "
+                       "(default: the model's head-top marker, if it has one)")  # fmt: skip
     group.add_argument("--treadmill-speed", type=float, metavar="M/S",
                        help="add the belt's motion along the walking direction")  # fmt: skip
     group.add_argument("--lowpass", type=float, default=DEFAULT_CUTOFF_HZ, metavar="HZ",
@@ -76,6 +79,10 @@ def options_from_args(args: argparse.Namespace, *, body: bool = True) -> Convers
         raise InputError(f"--lowpass must be >= 0, got {args.lowpass}")
     if args.fit_betas and args.osim is None:
         raise InputError("--fit-betas needs --osim")
+    if args.stature is not None and not args.fit_betas:
+        raise InputError("--stature needs --fit-betas")
+    if args.stature is not None and not 0.5 <= args.stature <= 2.5:
+        raise InputError(f"--stature is metres, between 0.5 and 2.5: got {args.stature}")
     betas = None
     if body and getattr(args, "betas", None):
         rows = load_betas(args.betas)
@@ -84,7 +91,7 @@ def options_from_args(args: argparse.Namespace, *, body: bool = True) -> Convers
         betas = tuple(float(b) for b in rows[0])
     return ConversionOptions(
         osim=args.osim, betas=betas, gender=getattr(args, "gender", None),
-        fit_betas=args.fit_betas, treadmill_speed=args.treadmill_speed,
+        fit_betas=args.fit_betas, stature_m=args.stature, treadmill_speed=args.treadmill_speed,
         lowpass_hz=args.lowpass, floor=args.floor, in_degrees=args.in_degrees,
         model_dir=args.model_dir,
     )  # fmt: skip

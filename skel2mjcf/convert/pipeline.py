@@ -49,6 +49,7 @@ class ConversionOptions:
     betas: tuple[float, ...] | None = None
     gender: str | None = None
     fit_betas: bool = False
+    stature_m: float | None = None
     treadmill_speed: float | None = None
     lowpass_hz: float = DEFAULT_CUTOFF_HZ
     floor: str = "auto"
@@ -95,7 +96,7 @@ def _opensim_clip(path: Path, options: ConversionOptions, model: SkelModel, repo
     mapping = Mapping.of(osim)
     betas = np.zeros(NUM_BETAS) if options.betas is None else np.asarray(options.betas)
     if options.fit_betas:
-        betas = fit_betas(reference, osim)
+        betas = fit_betas(reference, osim, options.stature_m)
         wanted = osim_lengths(osim, mapping)
         got = skel_lengths(reference, betas[None], mapping)[0]
         report["fitted_lengths"] = {
@@ -105,6 +106,7 @@ def _opensim_clip(path: Path, options: ConversionOptions, model: SkelModel, repo
         }  # fmt: skip
         report["stature_m"] = stature(reference, betas)
         report["opensim_stature_m"] = model_stature(reference, osim, betas)
+        report["measured_stature_m"] = options.stature_m
     start = time.perf_counter()
     fit = fit_opensim_motion(reference, betas, osim, dict(zip(mapped, raw.T, strict=True)))
     report["fit_seconds"] = time.perf_counter() - start
