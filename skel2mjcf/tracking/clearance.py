@@ -3,9 +3,9 @@
 A clip can pass its swing foot a few millimetres above the floor (the bundled walk's toes
 pass 4–6 mm above it in mid-swing). A simulated leg that sags by as much catches the floor
 there, and the body trips. :func:`lifted_swing` raises the calcaneus of each swing foot
-(:func:`~.placement.swing_phases`) by ``max(clearance - lowest, 0)·sin(π·s)``, with
-``lowest`` the reference foot's lowest colliding point above the floor and ``s`` the
-swing's fraction elapsed, keeping its orientation: the leg's hinges come from damped
+(:func:`~.placement.swing_phases`) by :func:`~.placement.swing_rise`,
+``max(clearance - lowest, 0)·sin(π·s)``, with ``lowest`` the reference foot's lowest
+colliding point above the floor and ``s`` the swing's fraction elapsed, keeping its orientation: the leg's hinges come from damped
 least-squares inverse kinematics (:class:`~.balance.LegSolver`), and the leg changes are
 smoothed in time (:data:`SMOOTHING`). Velocities and accelerations of the change are
 finite differences. Only the followed state changes; the
@@ -21,7 +21,7 @@ import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
 from skel2mjcf.tracking.balance import IK_ITERATIONS, LegSolver
-from skel2mjcf.tracking.placement import FOOT, SIDES, swing_phases
+from skel2mjcf.tracking.placement import FOOT, SIDES, swing_phases, swing_rise
 from skel2mjcf.tracking.reference import ReferenceMotion, body_frames
 
 #: Time scale (s) of the Gaussian that smooths the leg changes (the inverse kinematics of a
@@ -46,7 +46,7 @@ def lifted_swing(
         swinging[[0, -1]] = False  # a swing under way at the clip's ends has no known phase
         for i in np.flatnonzero(swinging):
             lowest = reference.clearance[i, feet].min()
-            rise = max(clearance - lowest, 0.0) * np.sin(np.pi * phases[side, i])
+            rise = swing_rise(lowest, clearance, phases[side, i])
             if rise <= 0:
                 continue
             position = reference.frame_pos[i, leg.body] + [0.0, 0.0, rise]

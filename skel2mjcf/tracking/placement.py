@@ -79,6 +79,13 @@ class PlacementGains:
             raise ValueError(f"iterations must be >= 1, got {self.iterations}")
 
 
+def swing_rise(lowest: float, clearance: float, phase: float) -> float:
+    """How far (m) to raise a swing foot whose lowest colliding point is ``lowest`` m above
+    the floor, at the swing's fraction ``phase`` elapsed, so that it passes at least
+    ``clearance`` m over the floor at mid-swing: ``max(clearance - lowest, 0)·sin(π·phase)``."""
+    return max(clearance - lowest, 0.0) * float(np.sin(np.pi * phase))
+
+
 def swing_phases(reference: ReferenceMotion, model: mujoco.MjModel) -> np.ndarray:
     """For each foot (2, T): the fraction of its swing elapsed at each step (0 at lift-off,
     1 at touchdown), NaN while the reference has it planted (calcaneus or toes within
@@ -176,7 +183,7 @@ class FootPlacement:
             else:
                 position[:2] += phase * phase * (3.0 - 2.0 * phase) * shift
                 lowest = ref.clearance[step, self.feet[side]].min()
-                position[2] += max(gains.clearance - lowest, 0.0) * np.sin(np.pi * phase)
+                position[2] += swing_rise(lowest, gains.clearance, phase)
             solved = leg.solve(ref.qpos[step], position, quat, gains.iterations)
             change = solved[leg.adr] - ref.qpos[step, leg.adr]
             qpos[leg.adr] += change
