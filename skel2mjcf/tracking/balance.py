@@ -30,6 +30,9 @@ from skel2mjcf.skeleton import DOF_NAMES, DOF_RANGES
 SHIFT_COST = (0.01 / 0.05) ** 2
 JERK_COST = 0.01**2
 LATERAL_AXIS = 0  # MuJoCo world x = SKEL x
+SIDES = ("r", "l")
+#: The bodies of a foot that touch the floor.
+FOOT = ("calcn", "toes")
 #: The leg DOFs the inverse kinematics moves, and its iterations and damping (m², rad²).
 LEG_DOFS = ("hip_flexion", "hip_adduction", "hip_rotation", "knee_angle", "ankle_angle",
             "subtalar_angle")  # fmt: skip

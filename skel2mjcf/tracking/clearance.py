@@ -20,8 +20,8 @@ import mujoco
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
-from skel2mjcf.tracking.balance import IK_ITERATIONS, LegSolver
-from skel2mjcf.tracking.placement import FOOT, SIDES, swing_phases, swing_rise
+from skel2mjcf.tracking.balance import FOOT, IK_ITERATIONS, SIDES, LegSolver
+from skel2mjcf.tracking.placement import swing_phases, swing_rise
 from skel2mjcf.tracking.reference import ReferenceMotion, body_frames
 
 #: Time scale (s) of the Gaussian that smooths the leg changes (the inverse kinematics of a

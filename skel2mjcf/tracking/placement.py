@@ -40,12 +40,8 @@ import numpy as np
 
 from skel2mjcf.mjcf.kinematic_tree import FREE_JOINT_NAME
 from skel2mjcf.motion.contact import true_runs
-from skel2mjcf.tracking.balance import LegSolver, centre_of_mass
+from skel2mjcf.tracking.balance import FOOT, SIDES, LegSolver, centre_of_mass
 from skel2mjcf.tracking.reference import PLANTED_HEIGHT, ReferenceMotion
-
-SIDES = ("r", "l")
-#: The bodies of a foot that touch the floor.
-FOOT = ("calcn", "toes")
 
 
 @dataclass(frozen=True)

@@ -44,6 +44,7 @@ from skel2mjcf.tracking.balance import (
     support_centres,
     zero_moment_point,
 )
+from skel2mjcf.tracking.stance import planted_stance
 
 MIN_FRAMES = 4
 #: SKEL DOF ids of the legs' hinges the balance shift re-solves.
@@ -211,6 +212,14 @@ def toes_on_floor(clip: MotionClip, built, model: mujoco.MjModel) -> MotionClip:
     return clip.replace(poses=poses)
 
 
+def with_leg_poses(clip: MotionClip, mapping, qpos: np.ndarray) -> MotionClip:
+    """``clip`` with the leg hinges (:data:`LEG_POSE_DOFS`) of ``qpos`` (T, nq), one row per
+    frame."""
+    poses, _ = mapping.skel_from_qpos(qpos)
+    legs = np.isin(np.arange(poses.shape[1]), LEG_POSE_DOFS)
+    return clip.replace(poses=np.where(legs, poses, clip.poses))
+
+
 def reference_motion(
     clip: MotionClip,
     built,
@@ -251,6 +260,9 @@ def reference_motion(
     trans[:, 1] += lift  # SKEL y is up
     shift = np.zeros(len(trans))
     followed = built.mapping.qpos_from_skel(toes.poses, trans)
+    if out_of_floor:
+        followed = planted_stance(model, built.mapping, followed, body_frames(model, followed), dt)
+        toes = with_leg_poses(toes, built.mapping, followed)
     if balance:
         clearance = body_frames(model, followed)[2]
         zmp, factor = zero_moment_point(
@@ -265,9 +277,7 @@ def reference_motion(
         shifted = built.mapping.qpos_from_skel(toes.poses, trans)
         damping = IK_DAMPING if root_offset is None else OFFSET_IK_DAMPING
         kept = keep_feet(model, built.mapping, shifted, followed, damping)
-        poses, _ = built.mapping.skel_from_qpos(kept)
-        toes = toes.replace(poses=np.where(np.isin(np.arange(poses.shape[1]), LEG_POSE_DOFS),
-                                           poses, toes.poses))  # fmt: skip
+        toes = with_leg_poses(toes, built.mapping, kept)
     trajectory = replay.replay(toes.replace(trans=trans), built, model)
     return ReferenceMotion(
         dt, lift, shift, np.asarray(fine.poses), np.asarray(fine.trans), trajectory.qpos,
