@@ -3,7 +3,7 @@
 Run:  OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 python benchmarks/tracking_mpc.py \\
           [CLIP] [--duration S] [--samples N] [--horizon S] [--noise RAD] [--replan K] \\
           [--threads T] [--survivors K] [--window S] [--beam-samples N] \\
-          [--modes greedy,placement,consistent,residual,mpc,beam,rollout]
+          [--modes greedy,placement,consistent,residual,residual-consistent,lqr,mpc,beam,rollout]
 
 Modes (each on the same clip and body, one after the other):
 
@@ -12,6 +12,8 @@ Modes (each on the same clip and body, one after the other):
 - ``consistent``: the same on the residual-reduced reference (``consistent=True``);
 - ``residual``: the residual assist; ``residual-consistent``: on the residual-reduced
   reference;
+- ``lqr``: the time-varying LQR around the ``residual-consistent`` run (no residual;
+  --threads linearize);
 - ``mpc``: predictive sampling over servo rollouts (no residual; --samples, --horizon,
   --noise, --replan, --threads);
 - ``beam``: the offline beam search over servo rollouts (no residual; --survivors,
@@ -42,13 +44,14 @@ from skel2mjcf.model_source import load_model
 from skel2mjcf.motion import read_motion
 from skel2mjcf.tracking import track, tracking_report
 from skel2mjcf.tracking.beam import BeamSettings
+from skel2mjcf.tracking.lqr import LqrSettings
 from skel2mjcf.tracking.mpc import PlannerSettings
 from skel2mjcf.tracking.placement import PlacementGains
 from skel2mjcf.tracking.servo import servo_model
 from skel2mjcf.tracking.tracker import scene_model, scene_spec
 
-MODES = ("greedy", "placement", "consistent", "residual", "residual-consistent", "mpc", "beam",
-         "rollout")  # fmt: skip
+MODES = ("greedy", "placement", "consistent", "residual", "residual-consistent", "lqr", "mpc",
+         "beam", "rollout")  # fmt: skip
 
 
 def rollout_rate(built, settings: PlannerSettings) -> float:
@@ -103,6 +106,7 @@ def main() -> None:
         "consistent": {"residual": False, "consistent": True},
         "residual": {"residual": True},
         "residual-consistent": {"residual": True, "consistent": True},
+        "lqr": {"residual": False, "planner": LqrSettings(threads=args.threads)},
         "mpc": {"residual": False, "planner": settings},
         "beam": {"residual": False, "planner": BeamSettings(
             survivors=args.survivors, samples=args.beam_samples, window=args.window,

@@ -3,13 +3,13 @@
 A clip can pass its swing foot a few millimetres above the floor (the bundled walk's toes
 pass 4–6 mm above it in mid-swing). A simulated leg that sags by as much catches the floor
 there, and the body trips. :func:`lifted_swing` raises the calcaneus of each swing foot
-(:func:`~.placement.swing_phases`) by :func:`~.placement.swing_rise`,
-``max(clearance - lowest, 0)·sin(π·s)``, with ``lowest`` the reference foot's lowest
-colliding point above the floor and ``s`` the swing's fraction elapsed, keeping its orientation: the leg's hinges come from damped
-least-squares inverse kinematics (:class:`~.balance.LegSolver`), and the leg changes are
-smoothed in time (:data:`SMOOTHING`). Velocities and accelerations of the change are
-finite differences. Only the followed state changes; the
-clip's body positions, against which the tracking error is measured, stay as they are.
+(:func:`~.placement.swing_phases`) by :func:`~.placement.swing_rise`, ``max(clearance -
+lowest, 0)·sin(π·s)``, with ``lowest`` the reference foot's lowest colliding point above the
+floor and ``s`` the swing's fraction elapsed, keeping its orientation: the leg's hinges come
+from damped least-squares inverse kinematics (:class:`~.balance.LegSolver`), and the leg
+changes are smoothed in time (:data:`SMOOTHING`). Velocities and accelerations of the change
+are finite differences. Only the followed state changes; the clip's body positions, against
+which the tracking error is measured, stay as they are.
 """
 
 from __future__ import annotations

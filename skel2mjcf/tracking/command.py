@@ -44,6 +44,7 @@ from skel2mjcf.outputs import atomic_folder, is_complete, unique_names
 from skel2mjcf.tracking.beam import BeamSettings
 from skel2mjcf.tracking.controller import Gains
 from skel2mjcf.tracking.inputs import ClipListError, find_clips
+from skel2mjcf.tracking.lqr import LqrSettings
 from skel2mjcf.tracking.mpc import PlannerSettings
 from skel2mjcf.tracking.placement import PlacementGains
 from skel2mjcf.validation import InputError
@@ -73,7 +74,7 @@ class Job:
     plot: bool
     video: bool
     force: bool
-    planner: PlannerSettings | BeamSettings | None = None
+    planner: PlannerSettings | BeamSettings | LqrSettings | None = None
     consistent: bool = False
     placement: bool = False
     conversion: ConversionOptions = field(default_factory=ConversionOptions)
@@ -135,9 +136,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "error and keep the stance leg on the planted foot (greedy controller only)",
     )  # fmt: skip
     parser.add_argument(
-        "--planner", choices=("greedy", "sampling", "beam"), default="greedy",
-        help="greedy inverse dynamics (default), predictive-sampling MPC, or an offline beam "
-        "search over the whole clip (SAMCON-like); the last two track without residual",
+        "--planner", choices=("lqr", "greedy", "sampling", "beam"),
+        help="without residual: time-varying LQR around the residual-assisted run (lqr, the "
+        "default), greedy inverse dynamics, predictive-sampling MPC, or an offline beam "
+        "search over the whole clip (SAMCON-like); with residual only greedy",
     )  # fmt: skip
     parser.add_argument(
         "--samples", type=int, metavar="N",
@@ -154,7 +156,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                             help=f"beam: {text} ({default:g})")  # fmt: skip
     parser.add_argument(
         "--threads", type=int, default=BeamSettings.threads, metavar="T",
-        help=f"rollout threads of the sampling and beam planners ({BeamSettings.threads})",
+        help=f"threads of the sampling and beam planners' rollouts and of the LQR's "
+        f"linearization ({BeamSettings.threads})",
     )  # fmt: skip
     add_conversion_arguments(parser, body=False)
     add_batch_arguments(parser, jobs_default=1)
@@ -189,23 +192,26 @@ def _optional_outputs(args: argparse.Namespace) -> bool:
     return plot
 
 
-def _planner(args: argparse.Namespace) -> PlannerSettings | BeamSettings | None:
-    """The settings of ``--planner`` (None: greedy); a planner sets ``args.residual`` off."""
-    if args.planner == "greedy":
+def _planner(args: argparse.Namespace) -> PlannerSettings | BeamSettings | LqrSettings | None:
+    """The settings of ``--planner`` for the runs without residual (None: greedy; default:
+    the LQR); an explicit planner other than greedy sets ``args.residual`` off."""
+    name = args.planner or "lqr"
+    if name == "greedy":
         return None
-    if args.residual:
-        raise InputError(f"--planner {args.planner} tracks without residual: add --no-residual")
+    if args.planner is not None:
+        if args.residual:
+            raise InputError(f"--planner {name} tracks without residual: add --no-residual")
+        args.residual = False
     samples = {} if args.samples is None else {"samples": args.samples}
     try:
-        if args.planner == "sampling":
-            planner = PlannerSettings(horizon=args.horizon, threads=args.threads, **samples)
-        else:
-            planner = BeamSettings(survivors=args.survivors, window=args.window, seed=args.seed,
-                                   threads=args.threads, **samples)  # fmt: skip
+        if name == "lqr":
+            return LqrSettings(threads=args.threads)
+        if name == "sampling":
+            return PlannerSettings(horizon=args.horizon, threads=args.threads, **samples)
+        return BeamSettings(survivors=args.survivors, window=args.window, seed=args.seed,
+                            threads=args.threads, **samples)  # fmt: skip
     except ValueError as exc:
         raise InputError(str(exc)) from exc
-    args.residual = False
-    return planner
 
 
 def make_jobs(args: argparse.Namespace) -> list[Job]:
@@ -238,7 +244,7 @@ def make_jobs(args: argparse.Namespace) -> list[Job]:
     residual_only = args.residual or (args.residual is None and not args.demo)
     if args.foot_placement and (residual_only or planner is not None):
         raise InputError("--foot-placement feeds the greedy controller without residual: "
-                         "add --no-residual and leave --planner greedy")  # fmt: skip
+                         "add --no-residual --planner greedy")  # fmt: skip
     modes = [args.residual] if args.residual is not None else (
         [True, False] if args.demo else [True]
     )  # fmt: skip
@@ -247,7 +253,7 @@ def make_jobs(args: argparse.Namespace) -> list[Job]:
         Job(str(clip), name, beta, args.gender, args.model_dir, mode,
             str(Path(args.out) / name / MODES[mode]), args.duration, args.strength,
             args.omega, args.toe_contact, args.balance, args.root_smoothing,
-            plot, args.video, args.force, planner, args.consistent,
+            plot, args.video, args.force, None if mode else planner, args.consistent,
             args.foot_placement and not mode, conversion)
         for clip, name, beta in zip(clips, unique_names(clips), betas, strict=True)
         for mode in modes

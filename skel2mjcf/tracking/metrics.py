@@ -22,6 +22,8 @@
 - **Ground reaction force**: the floor's force on each foot (talus, calcaneus, toes), in
   body weights; per frame (the mean over the frame's steps) in ``grf.csv``
   (:func:`write_grf_csv`).
+- **LQR runs** (``--planner lqr``) add ``assisted_run``: the error, fall and residual of
+  the residual-assisted run they stabilize (:data:`ASSISTED_KEYS`).
 - **Diverged runs** (non-finite or runaway state) report ``diverged: true``,
   ``metrics_valid: false`` and null for every measured value.
 - **Saturation**: share of motor-steps whose torque exceeded the motor (%), per saturated
@@ -53,6 +55,11 @@ MEASURED_KEYS = (
     "ground_force_bw", "saturation_pct", "saturated_motors", "most_loaded_motors",
     "per_joint_mean_error_mm", "per_frame",
 )  # fmt: skip
+
+
+#: What ``report.json`` says of the residual-assisted run that the LQR stabilized.
+ASSISTED_KEYS = ("mean_joint_error_mm", "fell", "diverged", "seconds_tracked",
+                 "residual_force_mean_pct_bw", "reference_residual_force_pct_bw")  # fmt: skip
 
 
 def _stats(values: np.ndarray, digits: int = 3) -> dict[str, float]:
@@ -156,6 +163,9 @@ def tracking_report(result: TrackingResult) -> dict:
     diverged run's measured values (:data:`MEASURED_KEYS`) are null."""
     report = _measured_report(result)
     report["metrics_valid"] = not result.diverged
+    if result.assisted is not None:
+        assisted = tracking_report(result.assisted)
+        report["assisted_run"] = {key: assisted[key] for key in ASSISTED_KEYS}
     if result.diverged:
         report.update(dict.fromkeys(MEASURED_KEYS))
     return report

@@ -3,8 +3,9 @@
 :func:`track` puts the model on a floor, starts it in the clip's first state and runs
 ``mj_step`` at the model timestep for the length of the clip, with the motors driven by
 :class:`~skel2mjcf.tracking.controller.TrackingController` (optionally helped by a residual
-root wrench), by the predictive sampler of :mod:`.mpc`, or by the controls the offline beam
-search of :mod:`.beam` found for the whole clip. It stops early when the body
+root wrench), by the predictive sampler of :mod:`.mpc`, by the controls the offline beam
+search of :mod:`.beam` found for the whole clip, or by the time-varying LQR of :mod:`.lqr`
+around the controller's residual-assisted run. It stops early when the body
 falls (pelvis or head below ``FALL_FRACTION`` of their reference height) or the simulation
 diverges. Everything the metrics need is recorded.
 """
@@ -27,6 +28,7 @@ from skel2mjcf.tracking.clearance import lifted_swing
 from skel2mjcf.tracking.consistency import PASSES, root_correction, root_filter
 from skel2mjcf.tracking.controller import CONTACT_HEIGHT, Gains, TrackingController
 from skel2mjcf.tracking.layout import ModelLayout
+from skel2mjcf.tracking.lqr import LqrPolicy, LqrSettings, Nominal
 from skel2mjcf.tracking.mpc import (
     PlannerSettings,
     PredictiveSampler,
@@ -60,13 +62,16 @@ class TrackingResult:
     ``body_pos`` (T, 24, 3) simulated SKEL body positions (m, MuJoCo world) against
     ``reference.body_pos[:T]``; ``qpos`` (T, nq); ``residual`` (T, 6) the root wrench the
     contacts could not supply (world force N, local torque N·m: applied only when
-    ``residual_mode``); ``torque`` (T, nu) N·m asked of the motors, ``saturated`` (T, nu)
-    where that exceeded the motor; ``foot_slip`` (T, 2) mean horizontal speed (m/s) of the
-    right/left foot's floor contacts (NaN without contact); ``ground_force`` (T, 2, 3) N the
-    floor's force on the right/left foot (world frame); ``fall_step`` the step of the fall
-    (or of the divergence, ``diverged``) or None; ``planner`` the predictive sampler's or
-    the beam search's settings (None: the greedy controller); ``wall_time`` s; ``plan``
-    what the beam search chose (its controls and states), else None.
+    ``residual_mode``); ``qvel`` (T, nv) and ``ctrl`` (T, nu) the velocities and the motor
+    (or servo) controls of each step; ``torque`` (T, nu) N·m asked of the motors,
+    ``saturated`` (T, nu) where that exceeded the motor; ``foot_slip`` (T, 2) mean
+    horizontal speed (m/s) of the right/left foot's floor contacts (NaN without contact);
+    ``ground_force`` (T, 2, 3) N the floor's force on the right/left foot (world frame);
+    ``fall_step`` the step of the fall (or of the divergence, ``diverged``) or None;
+    ``planner`` the predictive sampler's or the beam search's or the LQR's settings (None:
+    the greedy controller); ``wall_time`` s; ``plan`` what the beam search chose (its
+    controls and states), else None; ``assisted`` the residual-assisted run the LQR
+    stabilized, else None.
     """
 
     reference: ReferenceMotion
@@ -90,9 +95,12 @@ class TrackingResult:
     diverged: bool = False
     reference_residual: np.ndarray | None = None
     ground_force: np.ndarray | None = None
-    planner: PlannerSettings | BeamSettings | None = None
+    planner: PlannerSettings | BeamSettings | LqrSettings | None = None
     raw_reference_residual: np.ndarray | None = None
     plan: BeamPlan | None = None
+    qvel: np.ndarray | None = None
+    ctrl: np.ndarray | None = None
+    assisted: TrackingResult | None = None
 
     @property
     def n_steps(self) -> int:
@@ -327,6 +335,50 @@ class _Planned:
         return _servo_torque(self.servo, data)
 
 
+class _Stabilized:
+    """Drives the motors by the time-varying LQR (:mod:`.lqr`) around ``assisted``, the
+    greedy controller's residual-assisted run of the same clip; nothing but the motors acts
+    on the body."""
+
+    def __init__(self, model: mujoco.MjModel, layout: ModelLayout, assisted: TrackingResult,
+                 settings: LqrSettings, progress: Callable[[int], None] | None = None):  # fmt: skip
+        applied = np.zeros((assisted.n_steps, model.nv))
+        applied[:, layout.root_dofs] = assisted.residual
+        nominal = Nominal(assisted.qpos, assisted.qvel, assisted.ctrl, applied)
+        self.policy = LqrPolicy(model, layout, nominal, settings, progress)
+        self.layout = layout
+
+    @property
+    def n_steps(self) -> int:
+        """Steps it has controls for (fewer than the reference's when the assisted run fell)."""
+        return self.policy.n_steps
+
+    def __call__(self, data: mujoco.MjData, step: int) -> np.ndarray:
+        """Sets the motor controls of step ``step``; returns the torques asked (nu,) N·m
+        (before the motors' range)."""
+        asked = self.policy(data, step)
+        data.ctrl[:] = np.clip(asked, *self.layout.ctrl_range.T)
+        return asked * self.layout.gear
+
+
+def _seconds_progress(
+    progress: Callable[[str], None] | None, what: str, dt: float, total: int, start: float
+) -> Callable[[int], None] | None:
+    """A step-count callback that prints ``what`` through ``progress`` once per simulated
+    second (steps of ``dt`` s, ``total`` steps in all)."""
+    if progress is None:
+        return None
+    shown = [0.0]
+
+    def report(done: int) -> None:
+        if done * dt >= shown[0] + 1.0 or done == total:
+            shown[0] = float(int(done * dt))
+            progress(f"{what} {done * dt:.1f}/{total * dt:.1f} s, "
+                     f"{time.perf_counter() - start:.0f} s wall")  # fmt: skip
+
+    return report
+
+
 def track(
     clip: MotionClip,
     built,
@@ -337,26 +389,29 @@ def track(
     toe_contact: bool = True,
     root_smoothing: float = 0.0,
     balance: bool | None = None,
-    planner: PlannerSettings | BeamSettings | None = None,
+    planner: PlannerSettings | BeamSettings | LqrSettings | None = None,
     consistent: bool = False,
     placement: PlacementGains | None = None,
     progress: Callable[[str], None] | None = None,
 ) -> TrackingResult:
-    """Track ``clip`` with ``built`` (a :class:`skel2mjcf.mjcf.BuiltModel`, free root,
-    motor actuators) on a floor; ``residual`` applies the (capped) residual root wrench;
+    """Track ``clip`` with ``built`` (a :class:`skel2mjcf.mjcf.BuiltModel`, free root, motor
+    actuators) on a floor; ``residual`` applies the (capped) residual root wrench;
     ``duration`` (s) tracks only the clip's beginning; ``toe_contact`` lets the toe boxes
     touch the floor (see :func:`scene_model`); ``root_smoothing`` (s) low-passes the
     followed root translation and ``balance`` (default: on without residual) shifts it
     sideways over the planted feet (see
     :func:`~skel2mjcf.tracking.reference.reference_motion`). ``planner`` replaces the greedy
-    inverse-dynamics controller by predictive sampling over servo rollouts (:mod:`.mpc`;
-    no residual) or, given :class:`~.beam.BeamSettings`, by the controls an offline beam
-    search over servo rollouts found for the whole clip (:mod:`.beam`; no residual), which
-    is then replayed. ``consistent`` first filters and changes the followed root path so
-    that the reference's own residual falls (:mod:`.consistency`). ``placement`` adds the
-    greedy controller's online balance feedback by foot placement (:mod:`.placement`).
-    ``progress`` gets one line per
-    simulated second.
+    inverse-dynamics controller by predictive sampling over servo rollouts (:mod:`.mpc`; no
+    residual) or, given :class:`~.beam.BeamSettings`, by the controls an offline beam search
+    over servo rollouts found for the whole clip (:mod:`.beam`; no residual), which is then
+    replayed, or, given :class:`~.lqr.LqrSettings`, by the time-varying LQR (:mod:`.lqr`; no
+    residual) around this function's own residual-assisted run of the clip (``residual=True,
+    consistent=True``; the run stops where that one fell). ``consistent`` first filters and
+    changes the followed root path so that the reference's own residual falls
+    (:mod:`.consistency`). ``placement`` adds the greedy controller's online balance
+    feedback by foot placement (:mod:`.placement`). ``progress`` gets one line per simulated
+    second.
+
 
     A run stops at a fall, or when the simulation diverges (non-finite or runaway state,
     :func:`_diverged`): ``diverged`` is then set and its metrics are not to be used."""
@@ -371,6 +426,12 @@ def track(
         if duration <= 0:
             raise ValueError(f"duration must be positive, got {duration}")
         clip = clip.slice(0, int(np.floor(duration * clip.fps + 1e-9)) + 1)
+    assisted = None
+    if isinstance(planner, LqrSettings):
+        assisted = track(clip, built, residual=True, gains=gains, toe_contact=toe_contact,
+                         root_smoothing=root_smoothing, balance=balance, consistent=True,
+                         progress=None if progress is None
+                         else lambda line: progress(f"residual-assisted run: {line}"))  # fmt: skip
     balance = not residual if balance is None else balance
 
     def follow(offset: np.ndarray | None) -> tuple[ReferenceMotion, TrackingController, np.ndarray]:
@@ -380,12 +441,17 @@ def track(
         controller = TrackingController(model, layout, reference, floor, gains, residual)
         return reference, controller, reference_residual(model, controller, REFERENCE_STRIDE)
 
-    reference, controller, clip_residual = follow(None)
-    raw_residual = clip_residual
-    if consistent:
+    if assisted is not None:
+        reference, clip_residual = assisted.reference, assisted.reference_residual
+        raw_residual = assisted.raw_reference_residual
+        controller = TrackingController(model, layout, reference, floor, gains, residual)
+    else:
+        reference, controller, clip_residual = follow(None)
+        raw_residual = clip_residual
+    if consistent and assisted is None:
         offset = root_filter(reference.trans, reference.dt)
         reference, controller, clip_residual = follow(offset)
-    for _ in range(PASSES if consistent else 0):
+    for _ in range(PASSES if consistent and assisted is None else 0):
         times = np.arange(0, reference.n_steps, REFERENCE_STRIDE) * reference.dt
         offset = offset + root_correction(clip_residual[:, :3], times, layout.mass,
                                           controller.gravity, reference.dt,
@@ -408,6 +474,10 @@ def track(
         planned = _Searched(built, model, layout, reference, controller, toe_contact, planner,
                             searched)  # fmt: skip
         plant = planned.servo.model
+    elif assisted is not None:
+        linearized = _seconds_progress(progress, f"{clip.source}: linearized", reference.dt,
+                                       assisted.n_steps - 1, start)  # fmt: skip
+        planned = _Stabilized(model, layout, assisted, planner, linearized)
     elif planner is not None:
         planned = _Planned(built, model, layout, reference, controller, toe_contact, planner)
         plant = planned.servo.model
@@ -418,7 +488,8 @@ def track(
     body_pos = np.zeros((n, len(JOINT_NAMES), 3))
     rows = {"residual": np.zeros((n, 6)), "torque": np.zeros((n, model.nu)),
             "slip": np.full((n, 2), np.nan), "contact": np.zeros((n, 3)),
-            "grf": np.zeros((n, 2, 3))}  # fmt: skip
+            "grf": np.zeros((n, 2, 3)), "qvel": np.zeros((n, model.nv)),
+            "ctrl": np.zeros((n, model.nu))}  # fmt: skip
     qpos = np.zeros((n, model.nq))
     fall_step = None
     diverged = False
@@ -431,6 +502,7 @@ def track(
             break
         body_pos[i] = data.xpos[layout.body_ids]
         qpos[i] = data.qpos
+        rows["qvel"][i] = data.qvel
         rows["slip"][i] = foot_slip_speeds(plant, data, floor)
         if progress is not None and i and i % per_second == 0:
             error = 1000 * np.linalg.norm(body_pos[i] - reference.body_pos[i], axis=1).mean()
@@ -442,6 +514,9 @@ def track(
             break
         if i == n - 1:
             break
+        if isinstance(planned, _Stabilized) and i >= planned.n_steps:
+            fall_step, steps = i, i + 1  # the assisted run it stabilizes fell here
+            break
         if planned is not None:
             rows["torque"][i] = planned(data, i)
         else:
@@ -451,11 +526,12 @@ def track(
             rows["residual"][i] = command.residual
             rows["torque"][i] = command.torque
             rows["contact"][i] = command.contact_force
+        rows["ctrl"][i] = data.ctrl
         mujoco.mj_step2(plant, data)
         rows["grf"][i] = foot_ground_forces(plant, data, floor)
     # the last recorded state has no command of its own: repeat the previous one
     if steps > 1:
-        for key in ("residual", "torque", "contact", "grf"):
+        for key in ("residual", "torque", "contact", "grf", "ctrl"):
             rows[key][steps - 1] = rows[key][steps - 2]
     if isinstance(planned, _Planned):
         planned.sampler.close()
@@ -471,5 +547,6 @@ def track(
         float(np.linalg.norm(model.opt.gravity)), names, layout.gear,
         time.perf_counter() - start, controller.gains, clip.fps, clip.source, diverged,
         clip_residual, rows["grf"][:steps], planner, raw_residual,
-        planned.plan if isinstance(planned, _Searched) else None,
+        planned.plan if isinstance(planned, _Searched) else None, rows["qvel"][:steps],
+        rows["ctrl"][:steps], assisted,
     )  # fmt: skip

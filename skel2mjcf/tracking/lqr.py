@@ -1,0 +1,234 @@
+"""Time-varying LQR: tracking without external force, as feedback around an assisted run.
+
+The greedy controller (:mod:`.controller`) with its residual assist tracks a clip closely
+with a small root wrench (a few % of body weight on a consistent reference). Its run is an
+exact trajectory of the body *plus* that wrench. Taking the wrench away, the body needs
+slightly different motor commands and, above all, feedback that keeps its balance; a
+linear-quadratic regulator around the run gives both in one backward pass (the
+Gauss-Newton step of iLQR / DDP: Li & Todorov, "Iterative linear quadratic regulator
+design for nonlinear biological movement systems", ICINCO 2004; Tassa, Erez & Todorov,
+"Synthesis and stabilization of complex behaviors through online trajectory
+optimization", IROS 2012):
+
+1. **Nominal.** The recorded run: states ``x_t = (qpos, qvel)``, motor controls ``u_t``
+   and the residual applied ``r_t`` (:class:`Nominal`).
+2. **Linearization** of the plant without residual along it (:func:`linearize`):
+   ``δx_{t+1} = A_t·δx_t + B_t·δu_t + d_t``, with ``A_t, B_t`` from
+   ``mujoco.mjd_transitionFD`` at ``(x_t, u_t, r_t)`` (forward differences, tangent-space
+   states: ``δq`` by ``mj_differentiatePos``, 2·nv rows) and the defect
+   ``d_t = step(x_t, u_t, r = 0) ⊖ x_{t+1}``, what removing the residual changes in one
+   step. Steps are linearized in parallel threads (MuJoCo releases the GIL), a block at a
+   time, so no more than a block of ``A_t`` is ever held.
+3. **Riccati recursion** (:func:`riccati_step`), backwards over the clip, of the cost
+   ``Σ δxᵀ·Q·δx + δuᵀ·R·δu``: ``Q`` diagonal, per unit² of root translation (m), root
+   rotation (rad), hinge angle (rad) and generalized velocity; ``R`` per unit² of motor
+   control (a fraction of the motor's strength); the coupled slides, which follow the
+   hinges through their equality constraints, cost nothing. It gives the feedback gains
+   ``K_t`` and the feed-forward change ``k_t`` (which cancels the defects) of
+   ``δu_t = k_t + K_t·δx_t``.
+4. **Closed loop** (:class:`LqrPolicy`): at the simulated state ``x``,
+   ``u = clip(u_t + k_t + K_t·(x ⊖ x_t), ctrlrange)``, no residual.
+
+The gains are stored in float32 (nu × 2·nv per step: 0.18 MB per 0.1 s of clip at 2 ms).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from skel2mjcf.tracking.layout import ModelLayout
+
+#: Steps linearized per thread in one block of the backward pass.
+BLOCK_STEPS = 32
+
+
+@dataclass(frozen=True)
+class LqrSettings:
+    """Cost weights of the regulator (per unit² of the state error and of the control
+    change, see the module docstring): ``root_position`` (1/m²), ``root_rotation``
+    (1/rad²), ``hinge`` (1/rad²), ``velocity`` (1/(m/s)² and 1/(rad/s)²) and ``control``
+    (per unit² of ctrl, a fraction of each motor's strength); ``epsilon`` the finite
+    difference step of the linearization; ``threads`` that linearize in parallel."""
+
+    root_position: float = 1e4
+    root_rotation: float = 1e3
+    hinge: float = 1e2
+    velocity: float = 0.1
+    control: float = 10.0
+    epsilon: float = 1e-6
+    threads: int = 2
+
+    def __post_init__(self) -> None:
+        if min(self.root_position, self.root_rotation, self.hinge, self.velocity) < 0:
+            raise ValueError(f"LQR state weights must be >= 0: {self}")
+        if not self.control > 0 or not self.epsilon > 0:
+            raise ValueError(f"LQR control weight and epsilon must be > 0: {self}")
+        if self.threads < 1:
+            raise ValueError(f"LQR threads must be >= 1, got {self.threads}")
+
+    def state_weights(self, layout: ModelLayout) -> np.ndarray:
+        """The diagonal of ``Q`` (2·nv,): position errors (tangent space), then velocity
+        errors."""
+        weights = np.zeros(2 * layout.nv)
+        weights[layout.root_dofs[:3]] = self.root_position
+        weights[layout.root_dofs[3:]] = self.root_rotation
+        weights[layout.actuator_dofs] = self.hinge
+        weights[layout.nv :] = self.velocity
+        return weights
+
+    def report(self) -> dict:
+        """The settings as ``report.json`` shows them."""
+        return {"time-varying LQR around the residual-assisted run": {
+            "root_position_weight": self.root_position,
+            "root_rotation_weight": self.root_rotation, "hinge_weight": self.hinge,
+            "velocity_weight": self.velocity, "control_weight": self.control,
+            "finite_difference_step": self.epsilon,
+        }}  # fmt: skip
+
+
+@dataclass(frozen=True)
+class Nominal:
+    """The run to stabilize, one row per step: ``qpos`` (T, nq), ``qvel`` (T, nv) the state
+    before each step, ``ctrl`` (T, nu) the motor controls and ``applied`` (T, nv) the
+    generalized force applied besides them (the residual on the root DOFs), both of each
+    step (the last row's are not used)."""
+
+    qpos: np.ndarray
+    qvel: np.ndarray
+    ctrl: np.ndarray
+    applied: np.ndarray
+
+    @property
+    def n_steps(self) -> int:
+        return int(self.qpos.shape[0])
+
+
+def state_difference(
+    model: mujoco.MjModel, qpos: np.ndarray, qvel: np.ndarray, qpos0: np.ndarray,
+    qvel0: np.ndarray,
+) -> np.ndarray:  # fmt: skip
+    """``(qpos, qvel) ⊖ (qpos0, qvel0)`` (2·nv,): the tangent-space state error of
+    ``mjd_transitionFD`` (``mj_differentiatePos`` over 1 s, then the velocity change)."""
+    out = np.empty(2 * model.nv)
+    mujoco.mj_differentiatePos(model, out[: model.nv], 1.0, qpos0, qpos)
+    out[model.nv :] = qvel - qvel0
+    return out
+
+
+def linearize(
+    model: mujoco.MjModel, nominal: Nominal, step: int, data: mujoco.MjData, epsilon: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``A`` (2nv, 2nv), ``B`` (2nv, nu) and the defect ``d`` (2nv,) of step ``step`` of
+        ``nominal`` (module docstring, item 2), using ``data`` as scratch (the constraint solver
+    warm-started at the step's own solution, so that the result does not depend on what
+    ``data`` held before)."""
+    n = 2 * model.nv
+    a, b = np.zeros((n, n)), np.zeros((n, model.nu))
+    data.qpos[:], data.qvel[:] = nominal.qpos[step], nominal.qvel[step]
+    data.ctrl[:], data.qfrc_applied[:] = nominal.ctrl[step], nominal.applied[step]
+    data.qacc_warmstart[:] = 0.0
+    mujoco.mj_forward(model, data)
+    # the solver starts from this step's own solution, whatever ``data`` did before
+    warmstart = data.qacc.copy()
+    data.qacc_warmstart[:] = warmstart
+    mujoco.mjd_transitionFD(model, data, epsilon, False, a, b, None, None)
+    data.qpos[:], data.qvel[:] = nominal.qpos[step], nominal.qvel[step]
+    data.qfrc_applied[:], data.qacc_warmstart[:] = 0.0, warmstart
+    mujoco.mj_step(model, data)
+    defect = state_difference(model, data.qpos, data.qvel, nominal.qpos[step + 1],
+                              nominal.qvel[step + 1])  # fmt: skip
+    return a, b, defect
+
+
+def riccati_step(
+    a: np.ndarray,
+    b: np.ndarray,
+    defect: np.ndarray,
+    state_weights: np.ndarray,
+    control_weight: float,
+    value: tuple[np.ndarray, np.ndarray],
+) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray]]:
+    """One backward step of the affine LQR: from the cost-to-go ``½δxᵀPδx + pᵀδx`` of the
+    next step (``value`` = (P, p)) to the gains ``K`` (nu, 2nv), ``k`` (nu,) of this step
+    and this step's cost-to-go (Q = diag(``state_weights``), R = ``control_weight``·I)."""
+    p_matrix, p_vector = value
+    pb = p_matrix @ b
+    control_hessian = b.T @ pb + control_weight * np.eye(b.shape[1])
+    cross = pb.T @ a
+    ahead = p_matrix @ defect + p_vector
+    solved = np.linalg.solve(control_hessian, np.column_stack([cross, b.T @ ahead]))
+    gain, feedforward = -solved[:, :-1], -solved[:, -1]
+    p_next = a.T @ p_matrix @ a + cross.T @ gain
+    p_next[np.diag_indices_from(p_next)] += state_weights
+    return gain, feedforward, (0.5 * (p_next + p_next.T), a.T @ ahead + cross.T @ feedforward)
+
+
+def lqr_gains(
+    model: mujoco.MjModel,
+    layout: ModelLayout,
+    nominal: Nominal,
+    settings: LqrSettings,
+    progress: Callable[[int], None] | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Feedback gains ``K`` (T-1, nu, 2nv) float32 and feed-forward changes ``k`` (T-1, nu)
+    of every step of ``nominal`` (module docstring, items 2-3); ``progress`` gets the
+    number of steps done after each block."""
+    steps = nominal.n_steps - 1
+    gains = np.zeros((steps, model.nu, 2 * model.nv), dtype=np.float32)
+    feedforward = np.zeros((steps, model.nu))
+    weights = settings.state_weights(layout)
+    value = (np.diag(weights), np.zeros(2 * model.nv))
+    datas = [mujoco.MjData(model) for _ in range(settings.threads)]
+    block = BLOCK_STEPS * settings.threads
+
+    def linearized(chunk: range, data: mujoco.MjData) -> list:
+        return [linearize(model, nominal, i, data, settings.epsilon) for i in chunk]
+
+    with ThreadPoolExecutor(settings.threads) as pool:
+        for end in range(steps, 0, -block):
+            start = max(0, end - block)
+            chunks = [range(s, min(s + BLOCK_STEPS, end)) for s in range(start, end, BLOCK_STEPS)]
+            parts = pool.map(linearized, chunks, datas[: len(chunks)])
+            models = [row for part in parts for row in part]
+            for i in range(end - 1, start - 1, -1):
+                a, b, defect = models[i - start]
+                gain, feedforward[i], value = riccati_step(a, b, defect, weights,
+                                                           settings.control, value)  # fmt: skip
+                gains[i] = gain
+            if progress is not None:
+                progress(steps - start)
+    return gains, feedforward
+
+
+class LqrPolicy:
+    """The closed-loop motor controls around ``nominal`` (module docstring, item 4)."""
+
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        layout: ModelLayout,
+        nominal: Nominal,
+        settings: LqrSettings,
+        progress: Callable[[int], None] | None = None,
+    ) -> None:
+        self.model, self.nominal = model, nominal
+        self.gains, self.feedforward = lqr_gains(model, layout, nominal, settings, progress)
+        self.low, self.high = layout.ctrl_range.T
+
+    @property
+    def n_steps(self) -> int:
+        """Steps with a control (the nominal's steps less its last state)."""
+        return self.nominal.n_steps - 1
+
+    def __call__(self, data: mujoco.MjData, step: int) -> np.ndarray:
+        """Motor controls (nu,) at the state of ``data`` for step ``step`` < :attr:`n_steps`."""
+        nominal = self.nominal
+        error = state_difference(self.model, data.qpos, data.qvel, nominal.qpos[step],
+                                 nominal.qvel[step])  # fmt: skip
+        change = self.feedforward[step] + self.gains[step] @ error
+        return np.clip(nominal.ctrl[step] + change, self.low, self.high)

@@ -1,0 +1,168 @@
+"""The time-varying LQR: its Riccati recursion against closed-form solutions, its
+linearization, and residual-free tracking of the walk around the residual-assisted run."""
+
+from __future__ import annotations
+
+import functools
+
+import mujoco
+import numpy as np
+import pytest
+import scipy.linalg
+from tracking_fixtures import WALK, walk, walk_body
+
+from skel2mjcf.cli import main
+from skel2mjcf.tracking import track, tracking_report
+from skel2mjcf.tracking.layout import ModelLayout
+from skel2mjcf.tracking.lqr import (
+    LqrSettings,
+    Nominal,
+    linearize,
+    lqr_gains,
+    riccati_step,
+    state_difference,
+)
+from skel2mjcf.tracking.tracker import scene_model
+
+SLICE = 0.5  # s of the walk tracked
+
+
+def _system(seed: int, n: int = 4, m: int = 2) -> tuple[np.ndarray, ...]:
+    rng = np.random.default_rng(seed)
+    return rng.normal(size=(n, n)) / np.sqrt(n), rng.normal(size=(n, m)), rng.normal(size=n)
+
+
+def test_riccati_converges_to_the_infinite_horizon_regulator() -> None:
+    """Without defects, iterating the backward step converges to the discrete algebraic
+    Riccati equation's solution and its gain (scipy)."""
+    a, b, _ = _system(0)
+    weights, control = np.array([1.0, 2.0, 0.5, 3.0]), 0.7
+    value = (np.diag(weights), np.zeros(4))
+    for _ in range(400):
+        gain, feedforward, value = riccati_step(a, b, np.zeros(4), weights, control, value)
+    p = scipy.linalg.solve_discrete_are(a, b, np.diag(weights), control * np.eye(2))
+    expected = -np.linalg.solve(control * np.eye(2) + b.T @ p @ b, b.T @ p @ a)
+    np.testing.assert_allclose(value[0], p, rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(gain, expected, rtol=1e-8, atol=1e-10)
+    np.testing.assert_allclose(feedforward, 0.0, atol=1e-12)
+
+
+def test_affine_policy_solves_the_whole_horizon_least_squares() -> None:
+    """With defects, rolling out ``δu = k + K·δx`` from a start error gives the controls of
+    the finite-horizon problem solved at once, as one stacked least-squares problem."""
+    a, b, _ = _system(1)
+    rng = np.random.default_rng(2)
+    horizon, n, m = 6, 4, 2
+    defects = rng.normal(size=(horizon, n))
+    weights, control = np.array([2.0, 1.0, 0.3, 1.5]), 0.4
+    value = (np.diag(weights), np.zeros(n))
+    gains, feedforward = [None] * horizon, [None] * horizon
+    for t in range(horizon - 1, -1, -1):
+        gains[t], feedforward[t], value = riccati_step(a, b, defects[t], weights, control, value)
+    start = rng.normal(size=n)
+    state, controls = start, []
+    for t in range(horizon):
+        controls.append(feedforward[t] + gains[t] @ state)
+        state = a @ state + b @ controls[-1] + defects[t]
+    # states x_1..x_H = free + Γ·u; cost Σ_{t=0..H} xᵀQx + Σ uᵀRu (x_0 fixed)
+    free, gamma, x = np.zeros((horizon, n)), np.zeros((horizon, n, horizon, m)), start
+    for t in range(horizon):
+        x = a @ x + defects[t]
+        free[t] = x
+        for s in range(t + 1):
+            gamma[t, :, s] = np.linalg.matrix_power(a, t - s) @ b
+    gamma = gamma.reshape(horizon * n, horizon * m)
+    root_q = np.sqrt(np.tile(weights, horizon))
+    lhs = np.vstack([root_q[:, None] * gamma, np.sqrt(control) * np.eye(horizon * m)])
+    rhs = np.concatenate([-root_q * free.ravel(), np.zeros(horizon * m)])
+    expected = np.linalg.lstsq(lhs, rhs, rcond=None)[0].reshape(horizon, m)
+    np.testing.assert_allclose(np.array(controls), expected, rtol=1e-8, atol=1e-10)
+
+
+@functools.cache
+def _lqr_run():
+    return track(walk(), walk_body(), residual=False, duration=SLICE, planner=LqrSettings())
+
+
+def _nominal(result) -> Nominal:
+    model, _ = scene_model(walk_body())
+    layout = ModelLayout.from_model(model, walk_body().mapping)
+    applied = np.zeros((result.n_steps, model.nv))
+    applied[:, layout.root_dofs] = result.residual
+    return Nominal(result.qpos, result.qvel, result.ctrl, applied)
+
+
+def test_defect_is_what_removing_the_residual_changes() -> None:
+    """The defect of an assisted step is the state change the residual made (its velocity
+    rows: ``-dt·M⁻¹·r`` up to the contacts' response), and a step stepped again with its
+    residual has none."""
+    assisted = _lqr_run().assisted
+    model, _ = scene_model(walk_body())
+    nominal = _nominal(assisted)
+    data = mujoco.MjData(model)
+    step = int(np.argmax(np.linalg.norm(assisted.residual[:-1, :3], axis=1)))
+    _, _, defect = linearize(model, nominal, step, data, 1e-6)
+    assert np.linalg.norm(assisted.residual[step, :3]) > 5.0  # N: a step with residual
+    data.qpos[:], data.qvel[:] = nominal.qpos[step], nominal.qvel[step]
+    data.ctrl[:], data.qfrc_applied[:] = nominal.ctrl[step], nominal.applied[step]
+    mujoco.mj_step(model, data)
+    replayed = state_difference(model, data.qpos, data.qvel, nominal.qpos[step + 1],
+                                nominal.qvel[step + 1])  # fmt: skip
+    assert np.abs(replayed).max() < 1e-6 * np.abs(defect).max()
+    mass = np.zeros((model.nv, model.nv))
+    mujoco.mj_fullM(model, data, mass)
+    free_push = -model.opt.timestep * np.linalg.solve(mass, nominal.applied[step])
+    velocity = defect[model.nv :]
+    cosine = velocity @ free_push / (np.linalg.norm(velocity) * np.linalg.norm(free_push))
+    assert cosine > 0.5
+
+
+def test_gains_do_not_depend_on_the_threads() -> None:
+    """Linearizing in blocks over threads gives the gains of one thread, bit for bit."""
+    assisted = track(walk(), walk_body(), residual=True, duration=0.15)
+    model, _ = scene_model(walk_body())
+    layout = ModelLayout.from_model(model, walk_body().mapping)
+    nominal = _nominal(assisted)
+    one = lqr_gains(model, layout, nominal, LqrSettings(threads=1))
+    done: list[int] = []
+    two = lqr_gains(model, layout, nominal, LqrSettings(threads=2), done.append)
+    for mine, theirs in zip(one, two, strict=True):
+        np.testing.assert_array_equal(mine, theirs)
+    assert done[-1] == nominal.n_steps - 1 and len(done) >= 2
+
+
+def test_lqr_tracks_the_walk_without_residual() -> None:
+    """No external force, no fall, the floor carries the body, and the error stays near the
+    assisted run's (the feedback holds the body close to it)."""
+    result = _lqr_run()
+    report, assisted = tracking_report(result), tracking_report(result.assisted)
+    assert not report["fell"] and not report["diverged"]
+    assert report["seconds_tracked"] == pytest.approx(SLICE, abs=1e-9)
+    assert report["residual_force_mean_pct_bw"] == 0.0
+    assert np.all(result.residual == 0.0)
+    assert report["mean_joint_error_mm"] < 30.0
+    assert report["mean_joint_error_mm"] < assisted["mean_joint_error_mm"] + 12.0
+    assert report["ground_force_bw"]["mean_total"] == pytest.approx(1.0, abs=0.15)
+    assert "time-varying LQR around the residual-assisted run" in report["controller"]
+    assert assisted["residual_assistance"] and assisted["residual_force_mean_pct_bw"] > 0.5
+    assert report["assisted_run"]["mean_joint_error_mm"] == assisted["mean_joint_error_mm"]
+
+
+def test_lqr_is_the_default_without_residual(tmp_path, capsys) -> None:
+    """``--no-residual`` tracks with the LQR unless told otherwise; foot placement, which
+    feeds the greedy controller, then needs ``--planner greedy``."""
+    argv = ["track", str(WALK), "--no-residual", "--duration", "0.1", "--out", str(tmp_path)]
+    assert main(argv) == 0
+    reports = list(tmp_path.glob("**/report.json"))
+    assert len(reports) == 1
+    assert "time-varying LQR" in reports[0].read_text()
+    assert main([*argv, "--foot-placement", "--force"]) == 2
+    assert "--planner greedy" in capsys.readouterr().err
+
+
+def test_lqr_settings_refuse_nonsense() -> None:
+    for bad in ({"control": 0.0}, {"hinge": -1.0}, {"threads": 0}, {"epsilon": 0.0}):
+        with pytest.raises(ValueError):
+            LqrSettings(**bad)
+    with pytest.raises(ValueError, match="residual"):
+        track(walk(), walk_body(), residual=True, planner=LqrSettings())
