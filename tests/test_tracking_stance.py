@@ -9,7 +9,13 @@ from skel2mjcf.mjcf.scene import lowest_collision_z
 from skel2mjcf.skeleton import DOF_NAMES
 from skel2mjcf.tracking.balance import FOOT, SIDES, LegSolver
 from skel2mjcf.tracking.reference import body_frames, reference_motion
-from skel2mjcf.tracking.stance import STANCE_HEIGHT, planted_stance, stance_mask
+from skel2mjcf.tracking.stance import (
+    PLANTED_HEIGHT,
+    STANCE_HEIGHT,
+    planted_stance,
+    sink_depth,
+    stance_mask,
+)
 from skel2mjcf.tracking.tracker import scene_model
 
 HOVER = 0.015  # m above the floor: a stance foot as high as a shod runner's can be
@@ -34,7 +40,7 @@ def test_hovering_stance_feet_are_lowered_onto_the_floor() -> None:
     """A crouch whose lower foot hovers 15 mm above the floor, held still, is followed with
     that foot on it (within 1 mm), the other foot (higher: double support, the lower foot
     carries the body) and the pelvis where they were; a clip whose stance feet are on the
-    floor (the bundled walk) keeps its legs to 0.01 rad."""
+    floor (the bundled walk, within 0.5 mm) keeps its legs."""
     body = walk_body()
     model, _ = scene_model(body)
     qpos = _crouch()
@@ -56,7 +62,7 @@ def test_hovering_stance_feet_are_lowered_onto_the_floor() -> None:
     plain = reference_motion(clip, body, model, dt, out_of_floor=False)
     followed = reference_motion(clip, body, model, dt)
     legs = np.concatenate([LegSolver(model, body.mapping, side).adr for side in SIDES])
-    assert np.abs(followed.qpos[:, legs] - plain.qpos[:, legs]).max() < 0.01
+    assert np.abs(followed.qpos[:, legs] - plain.qpos[:, legs]).max() < 1e-9
 
 
 def test_stance_is_the_lower_slow_foot_near_the_floor() -> None:
@@ -77,3 +83,14 @@ def test_stance_is_the_lower_slow_foot_near_the_floor() -> None:
     standing = stance_mask(clearance, pos, [[0, 1], [2, 3]], dt)
     np.testing.assert_array_equal(standing[0], [False] * steps)
     np.testing.assert_array_equal(standing[1], [False, False, False, True, True])
+
+
+def test_sink_depth_leaves_planted_feet_and_is_continuous() -> None:
+    """A foot within ``PLANTED_HEIGHT`` stays, one above twice that goes all the way down,
+    and the depth between changes without a jump."""
+    assert sink_depth(0.0) == 0.0 and sink_depth(PLANTED_HEIGHT) == 0.0
+    assert sink_depth(2 * PLANTED_HEIGHT) == 2 * PLANTED_HEIGHT and sink_depth(0.02) == 0.02
+    heights = np.linspace(0.0, 3 * PLANTED_HEIGHT, 301)
+    depths = np.array([sink_depth(h) for h in heights])
+    assert np.all(np.diff(depths) >= 0) and np.abs(np.diff(depths)).max() < 5e-4
+    assert np.all(depths <= heights)

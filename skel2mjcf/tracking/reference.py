@@ -44,13 +44,11 @@ from skel2mjcf.tracking.balance import (
     support_centres,
     zero_moment_point,
 )
-from skel2mjcf.tracking.stance import planted_stance
+from skel2mjcf.tracking.stance import PLANTED_HEIGHT, planted_stance
 
 MIN_FRAMES = 4
 #: SKEL DOF ids of the legs' hinges the balance shift re-solves.
 LEG_POSE_DOFS = [DOF_NAMES.index(f"{n}_{s}") for n in LEG_DOFS for s in ("r", "l")]
-#: A body counts as planted on the floor when the reference has it this close to it (m).
-PLANTED_HEIGHT = 0.005
 #: Depth (m) below which a toe box counts as in the floor; the grid of toe angles and the
 #: bisection steps that find the toe angle putting it on the floor.
 TOE_TOLERANCE = 1e-4

@@ -13,10 +13,11 @@ residual force.
 colliding point within :data:`STANCE_HEIGHT` of the floor while its slower body, calcaneus
 or toes, moves less than :data:`STANCE_SPEED` horizontally; a swing foot passing low moves
 at walking or running speed) and lowers the foot by its clearance there, keeping its
-orientation: the leg's hinges come from damped least-squares inverse kinematics
-(:class:`~.balance.LegSolver`, the root held), and the leg changes are smoothed in time
-(:data:`SMOOTHING`). A clip whose stance feet are on the floor already changes by their
-clearance, a few millimetres at most.
+orientation (:func:`sink_depth`: a foot within :data:`PLANTED_HEIGHT` of the floor, which
+the controller counts as planted, is left alone): the leg's hinges come from damped
+least-squares inverse kinematics (:class:`~.balance.LegSolver`, the root held), and the leg
+changes are smoothed in time (:data:`SMOOTHING`). A clip whose stance feet are on the
+floor already is left as it is.
 """
 
 from __future__ import annotations
@@ -27,6 +28,8 @@ from scipy.ndimage import gaussian_filter1d
 
 from skel2mjcf.tracking.balance import FOOT, IK_ITERATIONS, SIDES, LegSolver
 
+#: A body counts as planted on the floor when the reference has it this close to it (m).
+PLANTED_HEIGHT = 0.005
 #: A foot can stand when its lowest colliding point is this close to the floor (m) ...
 STANCE_HEIGHT = 0.03
 #: ... and the slower of its bodies (calcaneus, toes) moves less than this horizontally
@@ -51,6 +54,13 @@ def stance_mask(
     return (lowest <= lowest[::-1]) & (lowest < STANCE_HEIGHT) & (speed < STANCE_SPEED)
 
 
+def sink_depth(clearance: float) -> float:
+    """How far (m) to lower a standing foot whose lowest point is ``clearance`` m above the
+    floor: not at all within :data:`PLANTED_HEIGHT`, all the way from twice that up, and
+    a linear blend of the two in between (so that the change is continuous)."""
+    return clearance * min(max(clearance / PLANTED_HEIGHT - 1.0, 0.0), 1.0)
+
+
 def planted_stance(
     model: mujoco.MjModel,
     mapping,
@@ -71,7 +81,7 @@ def planted_stance(
     standing = stance_mask(clearance, frame_pos, feet, dt)
     for bodies, stands, leg in zip(feet, standing, legs, strict=True):
         for i in np.flatnonzero(stands):
-            sink = max(float(clearance[i, bodies].min()), 0.0)
+            sink = sink_depth(float(clearance[i, bodies].min()))
             if sink == 0.0:
                 continue
             mujoco.mju_mat2Quat(quat, frame_mat[i, leg.body].ravel())
