@@ -127,7 +127,8 @@ def test_ctrl_c_stops_tracking_workers(tmp_path) -> None:
     clips.mkdir()
     for name in ("a", "b", "c"):
         (clips / f"{name}.npz").write_bytes(demo_walk_path().read_bytes())
-    proc = _start(["track", "clips", "--duration", "1.0", "--jobs", "2", "--out", "tr"], tmp_path)
+    argv = ["track", "clips", "--residual", "--duration", "1.0", "--jobs", "2", "--out", "tr"]
+    proc = _start(argv, tmp_path)
     _wait_for(lambda: len(_children(proc.pid)) >= 2, "the tracking workers")
     time.sleep(3.0)  # the workers are tracking
     status, _, stderr, workers = _interrupt(proc, signal.SIGINT, group=True)

@@ -62,7 +62,7 @@ def test_tracking_matches_local_and_a_failing_clip_is_retried_then_reported(
     clips.mkdir()
     for name in ("walk", "walk_copy"):
         (clips / f"{name}.npz").write_bytes(demo_walk_path().read_bytes())
-    args = ["track", str(clips), "--duration", "0.1", "--jobs", "2"]
+    args = ["track", str(clips), "--residual", "--duration", "0.1", "--jobs", "2"]
     assert main([*args, "--out", str(tmp_path / "local")]) == 0
     assert main([*args, "--out", str(tmp_path / "ray"), "--executor", "ray"]) == 0
     local, remote = _reports(tmp_path / "local"), _reports(tmp_path / "ray")

@@ -4,6 +4,7 @@ linearization, and residual-free tracking of the walk around the residual-assist
 from __future__ import annotations
 
 import functools
+import json
 
 import mujoco
 import numpy as np
@@ -148,14 +149,15 @@ def test_lqr_tracks_the_walk_without_residual() -> None:
     assert report["assisted_run"]["mean_joint_error_mm"] == assisted["mean_joint_error_mm"]
 
 
-def test_lqr_is_the_default_without_residual(tmp_path, capsys) -> None:
-    """``--no-residual`` tracks with the LQR unless told otherwise; foot placement, which
-    feeds the greedy controller, then needs ``--planner greedy``."""
-    argv = ["track", str(WALK), "--no-residual", "--duration", "0.1", "--out", str(tmp_path)]
+def test_lqr_is_the_default(tmp_path, capsys) -> None:
+    """A clip is tracked without residual, by the LQR, unless told otherwise; foot
+    placement, which feeds the greedy controller, then needs ``--planner greedy``."""
+    argv = ["track", str(WALK), "--duration", "0.1", "--out", str(tmp_path)]
     assert main(argv) == 0
     reports = list(tmp_path.glob("**/report.json"))
-    assert len(reports) == 1
-    assert "time-varying LQR" in reports[0].read_text()
+    assert [p.parent.name for p in reports] == ["no_residual"]
+    report = json.loads(reports[0].read_text())
+    assert not report["residual_assistance"] and "time-varying LQR" in str(report["controller"])
     assert main([*argv, "--foot-placement", "--force"]) == 2
     assert "--planner greedy" in capsys.readouterr().err
 

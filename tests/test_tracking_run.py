@@ -81,7 +81,7 @@ def test_walk_without_residual_keeps_its_feet() -> None:
 
 
 def test_command_line_writes_the_report(tmp_path) -> None:
-    status = main(["track", str(WALK), "--duration", "0.2", "--out", str(tmp_path)])
+    status = main(["track", str(WALK), "--residual", "--duration", "0.2", "--out", str(tmp_path)])
     assert status == 0
     report = json.loads((tmp_path / "synthetic_walk" / "residual" / "report.json").read_text())
     for key in TOP_LEVEL:

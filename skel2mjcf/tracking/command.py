@@ -92,8 +92,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_model_dir_argument(parser)
     parser.add_argument(
         "--residual", action=argparse.BooleanOptionalAction, default=None,
-        help="apply the residual root wrench the contacts cannot supply (default: on; "
-        "--demo runs both modes)",
+        help="assist the body with the residual root wrench the contacts cannot supply "
+        "(default: off, the motors alone carry the body; --demo runs both modes)",
     )  # fmt: skip
     parser.add_argument("--out", metavar="DIR", default="out/track", help="(out/track)")
     parser.add_argument("--demo", action="store_true", help="track the bundled synthetic walk")
@@ -241,12 +241,11 @@ def make_jobs(args: argparse.Namespace) -> list[Job]:
     except ValueError as exc:
         raise InputError(str(exc)) from exc
     planner = _planner(args)
-    residual_only = args.residual or (args.residual is None and not args.demo)
-    if args.foot_placement and (residual_only or planner is not None):
+    if args.foot_placement and (args.residual or planner is not None):
         raise InputError("--foot-placement feeds the greedy controller without residual: "
-                         "add --no-residual --planner greedy")  # fmt: skip
+                         "add --planner greedy and leave out --residual")  # fmt: skip
     modes = [args.residual] if args.residual is not None else (
-        [True, False] if args.demo else [True]
+        [True, False] if args.demo else [False]
     )  # fmt: skip
     plot = _optional_outputs(args)
     jobs = [
