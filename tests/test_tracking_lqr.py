@@ -88,9 +88,7 @@ def _lqr_run():
 def _nominal(result) -> Nominal:
     model, _ = scene_model(walk_body())
     layout = ModelLayout.from_model(model, walk_body().mapping)
-    applied = np.zeros((result.n_steps, model.nv))
-    applied[:, layout.root_dofs] = result.residual
-    return Nominal(result.qpos, result.qvel, result.ctrl, applied)
+    return Nominal.from_run(result.qpos, result.qvel, result.ctrl, result.residual, layout)
 
 
 def test_defect_is_what_removing_the_residual_changes() -> None:

@@ -107,6 +107,15 @@ class Nominal:
     def n_steps(self) -> int:
         return int(self.qpos.shape[0])
 
+    @classmethod
+    def from_run(cls, qpos: np.ndarray, qvel: np.ndarray, ctrl: np.ndarray,
+                 root_wrench: np.ndarray, layout: ModelLayout) -> Nominal:  # fmt: skip
+        """The nominal of a run whose only force besides the motors was a root wrench
+        (T, 6) on the free joint's DOFs (world force N, local torque N·m)."""
+        applied = np.zeros((len(qpos), layout.nv))
+        applied[:, layout.root_dofs] = root_wrench
+        return cls(qpos, qvel, ctrl, applied)
+
 
 def state_difference(
     model: mujoco.MjModel, qpos: np.ndarray, qvel: np.ndarray, qpos0: np.ndarray,

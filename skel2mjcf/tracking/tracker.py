@@ -342,9 +342,8 @@ class _Stabilized:
 
     def __init__(self, model: mujoco.MjModel, layout: ModelLayout, assisted: TrackingResult,
                  settings: LqrSettings, progress: Callable[[int], None] | None = None):  # fmt: skip
-        applied = np.zeros((assisted.n_steps, model.nv))
-        applied[:, layout.root_dofs] = assisted.residual
-        nominal = Nominal(assisted.qpos, assisted.qvel, assisted.ctrl, applied)
+        nominal = Nominal.from_run(assisted.qpos, assisted.qvel, assisted.ctrl,
+                                   assisted.residual, layout)  # fmt: skip
         self.policy = LqrPolicy(model, layout, nominal, settings, progress)
         self.layout = layout
 
