@@ -14,6 +14,7 @@ from tracking_fixtures import WALK, walk, walk_body
 
 from skel2mjcf.cli import main
 from skel2mjcf.tracking import track, tracking_report
+from skel2mjcf.tracking.consistency import PASSES
 from skel2mjcf.tracking.layout import ModelLayout
 from skel2mjcf.tracking.lqr import (
     LqrSettings,
@@ -80,9 +81,24 @@ def test_affine_policy_solves_the_whole_horizon_least_squares() -> None:
     np.testing.assert_allclose(np.array(controls), expected, rtol=1e-8, atol=1e-10)
 
 
+PROGRESS: list[str] = []
+
+
 @functools.cache
 def _lqr_run():
-    return track(walk(), walk_body(), residual=False, duration=SLICE, planner=LqrSettings())
+    return track(walk(), walk_body(), residual=False, duration=SLICE, planner=LqrSettings(),
+                 progress=PROGRESS.append)  # fmt: skip
+
+
+def test_lqr_run_reports_each_stage() -> None:
+    """Progress lines come from the residual reduction, the assisted run, the
+    linearization and the closed loop, before the long stages end."""
+    _lqr_run()
+    passes = [line for line in PROGRESS if "residual reduction pass" in line]
+    assert len(passes) == PASSES + 1 and passes[-1].split("pass ")[1].startswith(f"{PASSES + 1}/")
+    assert any(line.endswith("s wall") and "linearized 0.5/0.5 s" in line for line in PROGRESS)
+    first = PROGRESS.index(passes[0])
+    assert first < PROGRESS.index(next(line for line in PROGRESS if "linearized" in line))
 
 
 def _nominal(result) -> Nominal:

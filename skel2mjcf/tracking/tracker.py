@@ -447,15 +447,26 @@ def track(
     else:
         reference, controller, clip_residual = follow(None)
         raw_residual = clip_residual
+    weight = layout.mass * controller.gravity
+
+    def reduced(done: int) -> None:
+        if progress is not None:
+            left = 100.0 * np.linalg.norm(clip_residual[:, :3], axis=1).mean() / weight
+            progress(f"{clip.source}: reference residual {left:.1f} % BW after residual "
+                     f"reduction pass {done}/{PASSES + 1}, "
+                     f"{time.perf_counter() - start:.0f} s wall")  # fmt: skip
+
     if consistent and assisted is None:
         offset = root_filter(reference.trans, reference.dt)
         reference, controller, clip_residual = follow(offset)
-    for _ in range(PASSES if consistent and assisted is None else 0):
+        reduced(1)
+    for done in range(PASSES if consistent and assisted is None else 0):
         times = np.arange(0, reference.n_steps, REFERENCE_STRIDE) * reference.dt
         offset = offset + root_correction(clip_residual[:, :3], times, layout.mass,
                                           controller.gravity, reference.dt,
                                           reference.n_steps)  # fmt: skip
         reference, controller, clip_residual = follow(offset)
+        reduced(done + 2)
     planned = None
     plant = model
     feedback = None if placement is None else FootPlacement(model, built.mapping, reference,
