@@ -141,9 +141,25 @@ def test_gains_do_not_depend_on_the_threads() -> None:
     one = lqr_gains(model, layout, nominal, LqrSettings(threads=1))
     done: list[int] = []
     two = lqr_gains(model, layout, nominal, LqrSettings(threads=2), done.append)
+    alone = lqr_gains(model, layout, nominal, LqrSettings(alternatives=()))
+    assert len(one) == len(LqrSettings().alternatives) + 1 and len(alone) == 1
     for mine, theirs in zip(one, two, strict=True):
-        np.testing.assert_array_equal(mine, theirs)
+        np.testing.assert_array_equal(mine[0], theirs[0])
+        np.testing.assert_array_equal(mine[1], theirs[1])
+    # the alternatives are computed alongside, and do not change the first regulator
+    np.testing.assert_array_equal(one[0][0], alone[0][0])
+    assert not np.allclose(one[0][0], one[-1][0])
     assert done[-1] == nominal.n_steps - 1 and len(done) >= 2
+
+
+def test_a_falling_regulator_gives_way_to_the_next() -> None:
+    """A first regulator whose feedback is far too strong fells the body; the tracker then
+    keeps the next one, which holds, and reports both."""
+    rash = LqrSettings(velocity=10.0, control=1e-3, alternatives=((0.1, 10.0),))
+    result = track(walk(), walk_body(), residual=False, duration=SLICE, planner=rash)
+    choice = tracking_report(result)["lqr_regulators"]
+    assert choice["kept"] == 2 and not result.fall_step
+    assert choice["tried"][0]["held_s"] < SLICE and choice["tried"][1]["held_s"] == SLICE
 
 
 def test_lqr_tracks_the_walk_without_residual() -> None:
@@ -161,6 +177,7 @@ def test_lqr_tracks_the_walk_without_residual() -> None:
     assert "time-varying LQR around the residual-assisted run" in report["controller"]
     assert assisted["residual_assistance"] and assisted["residual_force_mean_pct_bw"] > 0.5
     assert report["assisted_run"]["mean_joint_error_mm"] == assisted["mean_joint_error_mm"]
+    assert report["lqr_regulators"]["kept"] == 1 and len(report["lqr_regulators"]["tried"]) == 1
 
 
 def test_lqr_is_the_default(tmp_path, capsys) -> None:
@@ -177,7 +194,14 @@ def test_lqr_is_the_default(tmp_path, capsys) -> None:
 
 
 def test_lqr_settings_refuse_nonsense() -> None:
-    for bad in ({"control": 0.0}, {"hinge": -1.0}, {"threads": 0}, {"epsilon": 0.0}):
+    for bad in (
+        {"control": 0.0},
+        {"hinge": -1.0},
+        {"threads": 0},
+        {"epsilon": 0.0},
+        {"alternatives": ((0.1, 0.0),)},
+        {"alternatives": ((-1.0, 10.0),)},
+    ):
         with pytest.raises(ValueError):
             LqrSettings(**bad)
     with pytest.raises(ValueError, match="residual"):

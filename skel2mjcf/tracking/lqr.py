@@ -29,6 +29,13 @@ optimization", IROS 2012):
 4. **Closed loop** (:class:`LqrPolicy`): at the simulated state ``x``,
    ``u = clip(u_t + k_t + K_t·(x ⊖ x_t), ctrlrange)``, no residual.
 
+How much feedback keeps the body up depends on the clip: stronger feedback pushes the body
+further from the run it was linearized along, into contacts that run never made, and on a
+marginal clip one pair of velocity and control weights holds where its neighbours fall.
+The regulators of a few weight pairs (:attr:`LqrSettings.alternatives`) are therefore
+computed in the same backward pass (one linearization, a Riccati recursion each) and the
+tracker tries them in turn (:meth:`LqrPolicy.choose`).
+
 The gains are stored in float32 (nu × 2·nv per step: 0.18 MB per 0.1 s of clip at 2 ms).
 """
 
@@ -52,7 +59,9 @@ class LqrSettings:
     """Cost weights of the regulator (per unit² of the state error and of the control
     change, see the module docstring): ``root_position`` (1/m²), ``root_rotation``
     (1/rad²), ``hinge`` (1/rad²), ``velocity`` (1/(m/s)² and 1/(rad/s)²) and ``control``
-    (per unit² of ctrl, a fraction of each motor's strength); ``epsilon`` the finite
+    (per unit² of ctrl, a fraction of each motor's strength); ``alternatives`` further
+    (velocity, control) weight pairs whose regulators are computed along with the first
+    and tried in turn when the body falls with the one before; ``epsilon`` the finite
     difference step of the linearization; ``threads`` that linearize in parallel."""
 
     root_position: float = 1e4
@@ -60,25 +69,31 @@ class LqrSettings:
     hinge: float = 1e2
     velocity: float = 0.1
     control: float = 10.0
+    alternatives: tuple[tuple[float, float], ...] = ((0.03, 30.0), (0.3, 30.0), (0.1, 100.0))
     epsilon: float = 1e-6
     threads: int = 2
 
     def __post_init__(self) -> None:
-        if min(self.root_position, self.root_rotation, self.hinge, self.velocity) < 0:
+        velocities, controls = zip(*self.weight_pairs(), strict=True)
+        if min(self.root_position, self.root_rotation, self.hinge, *velocities) < 0:
             raise ValueError(f"LQR state weights must be >= 0: {self}")
-        if not self.control > 0 or not self.epsilon > 0:
-            raise ValueError(f"LQR control weight and epsilon must be > 0: {self}")
+        if not min(controls) > 0 or not self.epsilon > 0:
+            raise ValueError(f"LQR control weights and epsilon must be > 0: {self}")
         if self.threads < 1:
             raise ValueError(f"LQR threads must be >= 1, got {self.threads}")
 
-    def state_weights(self, layout: ModelLayout) -> np.ndarray:
-        """The diagonal of ``Q`` (2·nv,): position errors (tangent space), then velocity
-        errors."""
+    def weight_pairs(self) -> list[tuple[float, float]]:
+        """The (velocity, control) weight pairs of the regulators, in the order tried."""
+        return [(self.velocity, self.control), *self.alternatives]
+
+    def state_weights(self, layout: ModelLayout, velocity: float) -> np.ndarray:
+        """The diagonal of ``Q`` (2·nv,) with the velocity weight ``velocity``: position
+        errors (tangent space), then velocity errors."""
         weights = np.zeros(2 * layout.nv)
         weights[layout.root_dofs[:3]] = self.root_position
         weights[layout.root_dofs[3:]] = self.root_rotation
         weights[layout.actuator_dofs] = self.hinge
-        weights[layout.nv :] = self.velocity
+        weights[layout.nv :] = velocity
         return weights
 
     def report(self) -> dict:
@@ -87,6 +102,7 @@ class LqrSettings:
             "root_position_weight": self.root_position,
             "root_rotation_weight": self.root_rotation, "hinge_weight": self.hinge,
             "velocity_weight": self.velocity, "control_weight": self.control,
+            "alternative_weights": [list(pair) for pair in self.alternatives],
             "finite_difference_step": self.epsilon,
         }}  # fmt: skip
 
@@ -183,15 +199,17 @@ def lqr_gains(
     nominal: Nominal,
     settings: LqrSettings,
     progress: Callable[[int], None] | None = None,
-) -> tuple[np.ndarray, np.ndarray]:
-    """Feedback gains ``K`` (T-1, nu, 2nv) float32 and feed-forward changes ``k`` (T-1, nu)
-    of every step of ``nominal`` (module docstring, items 2-3); ``progress`` gets the
-    number of steps done after each block."""
+) -> list[tuple[np.ndarray, np.ndarray]]:
+    """For each weight pair of ``settings`` (:meth:`LqrSettings.weight_pairs`), the
+    feedback gains ``K`` (T-1, nu, 2nv) float32 and feed-forward changes ``k`` (T-1, nu) of
+    every step of ``nominal`` (module docstring, items 2-3); ``progress`` gets the number
+    of steps done after each block."""
     steps = nominal.n_steps - 1
-    gains = np.zeros((steps, model.nu, 2 * model.nv), dtype=np.float32)
-    feedforward = np.zeros((steps, model.nu))
-    weights = settings.state_weights(layout)
-    value = (np.diag(weights), np.zeros(2 * model.nv))
+    pairs = settings.weight_pairs()
+    out = [(np.zeros((steps, model.nu, 2 * model.nv), dtype=np.float32),
+            np.zeros((steps, model.nu))) for _ in pairs]  # fmt: skip
+    weights = [settings.state_weights(layout, velocity) for velocity, _ in pairs]
+    values = [(np.diag(w), np.zeros(2 * model.nv)) for w in weights]
     datas = [mujoco.MjData(model) for _ in range(settings.threads)]
     block = BLOCK_STEPS * settings.threads
 
@@ -206,12 +224,13 @@ def lqr_gains(
             models = [row for part in parts for row in part]
             for i in range(end - 1, start - 1, -1):
                 a, b, defect = models[i - start]
-                gain, feedforward[i], value = riccati_step(a, b, defect, weights,
-                                                           settings.control, value)  # fmt: skip
-                gains[i] = gain
+                for j, (_, control) in enumerate(pairs):
+                    gain, out[j][1][i], values[j] = riccati_step(a, b, defect, weights[j],
+                                                                 control, values[j])  # fmt: skip
+                    out[j][0][i] = gain
             if progress is not None:
                 progress(steps - start)
-    return gains, feedforward
+    return out
 
 
 class LqrPolicy:
@@ -225,9 +244,13 @@ class LqrPolicy:
         settings: LqrSettings,
         progress: Callable[[int], None] | None = None,
     ) -> None:
-        self.model, self.nominal = model, nominal
-        self.gains, self.feedforward = lqr_gains(model, layout, nominal, settings, progress)
-        self.low, self.high = layout.ctrl_range.T
+        self.model, self.nominal, self.pairs = model, nominal, settings.weight_pairs()
+        self.regulators = lqr_gains(model, layout, nominal, settings, progress)
+        self.choice = 0
+
+    def choose(self, index: int) -> None:
+        """Use the regulator of weight pair ``index`` (:meth:`LqrSettings.weight_pairs`)."""
+        self.choice = index
 
     @property
     def n_steps(self) -> int:
@@ -235,9 +258,10 @@ class LqrPolicy:
         return self.nominal.n_steps - 1
 
     def __call__(self, data: mujoco.MjData, step: int) -> np.ndarray:
-        """Motor controls (nu,) at the state of ``data`` for step ``step`` < :attr:`n_steps`."""
+        """Motor controls (nu,) asked at the state of ``data`` for step ``step`` <
+        :attr:`n_steps`, before the motors' ``ctrlrange`` (the caller clips them)."""
         nominal = self.nominal
+        gains, feedforward = self.regulators[self.choice]
         error = state_difference(self.model, data.qpos, data.qvel, nominal.qpos[step],
                                  nominal.qvel[step])  # fmt: skip
-        change = self.feedforward[step] + self.gains[step] @ error
-        return np.clip(nominal.ctrl[step] + change, self.low, self.high)
+        return nominal.ctrl[step] + feedforward[step] + gains[step] @ error

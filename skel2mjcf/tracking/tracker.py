@@ -71,7 +71,8 @@ class TrackingResult:
     ``planner`` the predictive sampler's or the beam search's or the LQR's settings (None:
     the greedy controller); ``wall_time`` s; ``plan`` what the beam search chose (its
     controls and states), else None; ``assisted`` the residual-assisted run the LQR
-    stabilized, else None.
+    stabilized, else None; ``choice`` which of the LQR's regulators was kept and how long
+    each tried held, else None.
     """
 
     reference: ReferenceMotion
@@ -101,6 +102,7 @@ class TrackingResult:
     qvel: np.ndarray | None = None
     ctrl: np.ndarray | None = None
     assisted: TrackingResult | None = None
+    choice: dict | None = None
 
     @property
     def n_steps(self) -> int:
@@ -338,14 +340,47 @@ class _Planned:
 class _Stabilized:
     """Drives the motors by the time-varying LQR (:mod:`.lqr`) around ``assisted``, the
     greedy controller's residual-assisted run of the same clip; nothing but the motors acts
-    on the body."""
+    on the body. Of the regulators of the settings' weight pairs it keeps the first that
+    holds the body up over the whole run, else the one that held it longest (each tried in
+    a closed loop of its own from the run's first state); ``choice`` says what each did."""
 
     def __init__(self, model: mujoco.MjModel, layout: ModelLayout, assisted: TrackingResult,
-                 settings: LqrSettings, progress: Callable[[int], None] | None = None):  # fmt: skip
+                 settings: LqrSettings, progress: Callable[[int], None] | None = None,
+                 said: Callable[[str], None] | None = None):  # fmt: skip
         nominal = Nominal.from_run(assisted.qpos, assisted.qvel, assisted.ctrl,
                                    assisted.residual, layout)  # fmt: skip
         self.policy = LqrPolicy(model, layout, nominal, settings, progress)
         self.layout = layout
+        held = []
+        for index, (velocity, control) in enumerate(self.policy.pairs):
+            self.policy.choose(index)
+            held.append(self._steps_held(model, assisted.reference))
+            if said is not None:
+                said(f"regulator {index + 1} (velocity weight {velocity:g}, control weight "
+                     f"{control:g}): held {held[-1] * model.opt.timestep:.2f}/"
+                     f"{self.n_steps * model.opt.timestep:.2f} s")  # fmt: skip
+            if held[-1] == self.n_steps:
+                break
+        self.policy.choose(int(np.argmax(held)))
+        self.choice = {
+            "kept": self.policy.choice + 1,
+            "tried": [{"velocity_weight": v, "control_weight": c,
+                       "held_s": round(h * model.opt.timestep, 4)}
+                      for (v, c), h in zip(self.policy.pairs, held, strict=False)],
+        }  # fmt: skip
+
+    def _steps_held(self, model: mujoco.MjModel, reference: ReferenceMotion) -> int:
+        """Steps the current regulator runs from the nominal's first state before the body
+        falls or the simulation diverges (:attr:`n_steps`: none)."""
+        data = mujoco.MjData(model)
+        data.qpos[:], data.qvel[:] = self.policy.nominal.qpos[0], self.policy.nominal.qvel[0]
+        for i in range(self.n_steps):
+            mujoco.mj_step1(model, data)
+            if _diverged(data) or _fallen(data.xpos[self.layout.body_ids], reference.body_pos[i]):
+                return i
+            self(data, i)
+            mujoco.mj_step2(model, data)
+        return self.n_steps
 
     @property
     def n_steps(self) -> int:
@@ -487,7 +522,9 @@ def track(
     elif assisted is not None:
         linearized = _seconds_progress(progress, f"{clip.source}: linearized", reference.dt,
                                        assisted.n_steps - 1, start)  # fmt: skip
-        planned = _Stabilized(model, layout, assisted, planner, linearized)
+        planned = _Stabilized(model, layout, assisted, planner, linearized,
+                              None if progress is None
+                              else lambda line: progress(f"{clip.source}: {line}"))  # fmt: skip
     elif planner is not None:
         planned = _Planned(built, model, layout, reference, controller, toe_contact, planner)
         plant = planned.servo.model
@@ -559,4 +596,5 @@ def track(
         clip_residual, rows["grf"][:steps], planner, raw_residual,
         planned.plan if isinstance(planned, _Searched) else None, rows["qvel"][:steps],
         rows["ctrl"][:steps], assisted,
+        planned.choice if isinstance(planned, _Stabilized) else None,
     )  # fmt: skip
