@@ -3,15 +3,15 @@
 Run:  OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 python benchmarks/lqr_push.py [CLIP] \\
           [--times 1.0,1.5,2.0,2.5] [--forces 50,100,200,300,400] [--push-duration 0.1]
 
-The residual-assisted run of the clip is recorded once and the time-varying LQR around it
-is computed once (:mod:`skel2mjcf.tracking.lqr`, default settings). Then the closed loop
-(no residual) is run again for each push: a horizontal force on the pelvis, forward,
-backward, to the right or to the left of the body's heading at the start (MuJoCo world
-+y, -y, -x, +x: SKEL's z forward, x left), of each size in ``--forces`` (N) for
-``--push-duration`` s starting at each of ``--times`` (s). Per direction and time it prints
-the largest push tried that the body takes without a fall over the rest of the clip
-(pelvis or head above half their reference height), as an impulse (N·s) and relative to
-the body weight, and the mean joint error of that run. The unpushed run comes first.
+The residual-assisted run of the clip is recorded once and the time-varying LQR around it is
+computed once (:mod:`skel2mjcf.tracking.lqr`, its first regulator, which holds the walk).
+Then the closed loop (no residual) is run again for each push: a horizontal force on the
+pelvis, forward, backward, to the right or to the left of the body's heading at the start
+(MuJoCo world +y, -y, -x, +x: SKEL's z forward, x left), of each size in ``--forces`` (N)
+for ``--push-duration`` s starting at each of ``--times`` (s). Per direction and time it
+prints the largest push tried that the body takes without a fall over the rest of the clip
+(pelvis or head above half their reference height), as an impulse (N·s) and relative to the
+body weight, and the mean joint error of that run. The unpushed run comes first.
 """
 
 from __future__ import annotations
@@ -28,7 +28,7 @@ from skel2mjcf.motion import read_motion
 from skel2mjcf.skeleton import JOINT_NAMES
 from skel2mjcf.tracking import track
 from skel2mjcf.tracking.layout import ModelLayout
-from skel2mjcf.tracking.lqr import LqrPolicy, LqrSettings, Nominal
+from skel2mjcf.tracking.lqr import DEFAULT_WEIGHTS, LqrPolicy, LqrSettings, Nominal
 from skel2mjcf.tracking.tracker import FALL_FRACTION, HEAD, PELVIS, scene_model
 
 DIRECTIONS = {"forward": (0.0, 1.0), "backward": (0.0, -1.0), "right": (-1.0, 0.0),
@@ -74,7 +74,7 @@ def main() -> None:
     assisted = track(clip, built, residual=True, consistent=True)
     nominal = Nominal.from_run(assisted.qpos, assisted.qvel, assisted.ctrl, assisted.residual,
                                layout)  # fmt: skip
-    policy = LqrPolicy(model, layout, nominal, LqrSettings())
+    policy = LqrPolicy(model, layout, nominal, LqrSettings(weights=DEFAULT_WEIGHTS[:1]))
     weight = layout.mass * float(np.linalg.norm(model.opt.gravity))
     dt = model.opt.timestep
     fell, error = closed_loop(model, layout, policy, assisted.reference, np.zeros(3), (0, 0))

@@ -17,7 +17,9 @@ from skel2mjcf.tracking import track, tracking_report
 from skel2mjcf.tracking.consistency import PASSES
 from skel2mjcf.tracking.layout import ModelLayout
 from skel2mjcf.tracking.lqr import (
+    DEFAULT_WEIGHTS,
     LqrSettings,
+    LqrWeights,
     Nominal,
     linearize,
     lqr_gains,
@@ -141,21 +143,21 @@ def test_gains_do_not_depend_on_the_threads() -> None:
     one = lqr_gains(model, layout, nominal, LqrSettings(threads=1))
     done: list[int] = []
     two = lqr_gains(model, layout, nominal, LqrSettings(threads=2), done.append)
-    alone = lqr_gains(model, layout, nominal, LqrSettings(alternatives=()))
-    assert len(one) == len(LqrSettings().alternatives) + 1 and len(alone) == 1
+    alone = lqr_gains(model, layout, nominal, LqrSettings(weights=(LqrWeights(),)))
+    assert len(one) == len(DEFAULT_WEIGHTS) and len(alone) == 1
     for mine, theirs in zip(one, two, strict=True):
         np.testing.assert_array_equal(mine[0], theirs[0])
         np.testing.assert_array_equal(mine[1], theirs[1])
-    # the alternatives are computed alongside, and do not change the first regulator
+    # the other regulators are computed alongside, and do not change the first
     np.testing.assert_array_equal(one[0][0], alone[0][0])
     assert not np.allclose(one[0][0], one[-1][0])
     assert done[-1] == nominal.n_steps - 1 and len(done) >= 2
 
 
 def test_a_falling_regulator_gives_way_to_the_next() -> None:
-    """A first regulator whose feedback is far too strong fells the body; the tracker then
-    keeps the next one, which holds, and reports both."""
-    rash = LqrSettings(velocity=10.0, control=1e-3, alternatives=((0.1, 10.0),))
+    """A first regulator whose feedback is far too strong fells the body; the tracker
+    keeps the other one, which holds, and reports both."""
+    rash = LqrSettings(weights=(LqrWeights(velocity=10.0, control=1e-3), LqrWeights()))
     result = track(walk(), walk_body(), residual=False, duration=SLICE, planner=rash)
     choice = tracking_report(result)["lqr_regulators"]
     assert choice["kept"] == 2 and not result.fall_step
@@ -177,7 +179,12 @@ def test_lqr_tracks_the_walk_without_residual() -> None:
     assert "time-varying LQR around the residual-assisted run" in report["controller"]
     assert assisted["residual_assistance"] and assisted["residual_force_mean_pct_bw"] > 0.5
     assert report["assisted_run"]["mean_joint_error_mm"] == assisted["mean_joint_error_mm"]
-    assert report["lqr_regulators"]["kept"] == 1 and len(report["lqr_regulators"]["tried"]) == 1
+    tried = report["lqr_regulators"]["tried"]
+    assert len(tried) == len(DEFAULT_WEIGHTS)
+    kept = tried[report["lqr_regulators"]["kept"] - 1]
+    assert kept["held_s"] == SLICE
+    assert kept["mean_joint_error_mm"] == min(t["mean_joint_error_mm"] for t in tried
+                                              if t["held_s"] == SLICE)  # fmt: skip
 
 
 def test_lqr_is_the_default(tmp_path, capsys) -> None:
@@ -194,14 +201,10 @@ def test_lqr_is_the_default(tmp_path, capsys) -> None:
 
 
 def test_lqr_settings_refuse_nonsense() -> None:
-    for bad in (
-        {"control": 0.0},
-        {"hinge": -1.0},
-        {"threads": 0},
-        {"epsilon": 0.0},
-        {"alternatives": ((0.1, 0.0),)},
-        {"alternatives": ((-1.0, 10.0),)},
-    ):
+    for bad in ({"control": 0.0}, {"hinge": -1.0}, {"velocity": -1.0}):
+        with pytest.raises(ValueError):
+            LqrWeights(**bad)
+    for bad in ({"threads": 0}, {"epsilon": 0.0}, {"weights": ()}):
         with pytest.raises(ValueError):
             LqrSettings(**bad)
     with pytest.raises(ValueError, match="residual"):

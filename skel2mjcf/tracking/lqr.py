@@ -31,10 +31,10 @@ optimization", IROS 2012):
 
 How much feedback keeps the body up depends on the clip: stronger feedback pushes the body
 further from the run it was linearized along, into contacts that run never made, and on a
-marginal clip one pair of velocity and control weights holds where its neighbours fall.
-The regulators of a few weight pairs (:attr:`LqrSettings.alternatives`) are therefore
-computed in the same backward pass (one linearization, a Riccati recursion each) and the
-tracker tries them in turn (:meth:`LqrPolicy.choose`).
+marginal clip one set of weights holds where its neighbours fall.
+The regulators of a few sets of weights (:data:`DEFAULT_WEIGHTS`) are therefore computed
+in the same backward pass (one linearization, a Riccati recursion each) and the tracker
+tries them in turn (:meth:`LqrPolicy.choose`).
 
 The gains are stored in float32 (nu × 2·nv per step: 0.18 MB per 0.1 s of clip at 2 ms).
 """
@@ -55,54 +55,75 @@ BLOCK_STEPS = 32
 
 
 @dataclass(frozen=True)
-class LqrSettings:
-    """Cost weights of the regulator (per unit² of the state error and of the control
-    change, see the module docstring): ``root_position`` (1/m²), ``root_rotation``
+class LqrWeights:
+    """Cost weights of one regulator (module docstring, item 3), per unit² of the state
+    error and of the control change: ``root_position`` (1/m²), ``root_rotation``
     (1/rad²), ``hinge`` (1/rad²), ``velocity`` (1/(m/s)² and 1/(rad/s)²) and ``control``
-    (per unit² of ctrl, a fraction of each motor's strength); ``alternatives`` further
-    (velocity, control) weight pairs whose regulators are computed along with the first
-    and tried in turn when the body falls with the one before; ``epsilon`` the finite
-    difference step of the linearization; ``threads`` that linearize in parallel."""
+    (per unit² of ctrl, a fraction of each motor's strength)."""
 
     root_position: float = 1e4
     root_rotation: float = 1e3
     hinge: float = 1e2
     velocity: float = 0.1
     control: float = 10.0
-    alternatives: tuple[tuple[float, float], ...] = ((0.03, 30.0), (0.3, 30.0), (0.1, 100.0))
-    epsilon: float = 1e-6
-    threads: int = 2
 
     def __post_init__(self) -> None:
-        velocities, controls = zip(*self.weight_pairs(), strict=True)
-        if min(self.root_position, self.root_rotation, self.hinge, *velocities) < 0:
+        if min(self.root_position, self.root_rotation, self.hinge, self.velocity) < 0:
             raise ValueError(f"LQR state weights must be >= 0: {self}")
-        if not min(controls) > 0 or not self.epsilon > 0:
-            raise ValueError(f"LQR control weights and epsilon must be > 0: {self}")
-        if self.threads < 1:
-            raise ValueError(f"LQR threads must be >= 1, got {self.threads}")
+        if not self.control > 0:
+            raise ValueError(f"LQR control weight must be > 0: {self}")
 
-    def weight_pairs(self) -> list[tuple[float, float]]:
-        """The (velocity, control) weight pairs of the regulators, in the order tried."""
-        return [(self.velocity, self.control), *self.alternatives]
-
-    def state_weights(self, layout: ModelLayout, velocity: float) -> np.ndarray:
-        """The diagonal of ``Q`` (2·nv,) with the velocity weight ``velocity``: position
-        errors (tangent space), then velocity errors."""
+    def state_weights(self, layout: ModelLayout) -> np.ndarray:
+        """The diagonal of ``Q`` (2·nv,): position errors (tangent space), then velocity
+        errors."""
         weights = np.zeros(2 * layout.nv)
         weights[layout.root_dofs[:3]] = self.root_position
         weights[layout.root_dofs[3:]] = self.root_rotation
         weights[layout.actuator_dofs] = self.hinge
-        weights[layout.nv :] = velocity
+        weights[layout.nv :] = self.velocity
         return weights
+
+    def report(self) -> dict:
+        """The weights as ``report.json`` shows them."""
+        names = ("root_position", "root_rotation", "hinge", "velocity", "control")
+        return {name: getattr(self, name) for name in names}
+
+
+#: The regulators tried in turn: gentle feedback first (it holds the walks), then its
+#: neighbours (a marginal walk holds with one of them), then the gentlest, which a run
+#: needs (Hamner's running trial, with the legs 1.5 times as strong).
+DEFAULT_WEIGHTS = (
+    LqrWeights(),
+    LqrWeights(velocity=0.03, control=30.0),
+    LqrWeights(velocity=0.3, control=30.0),
+    LqrWeights(control=100.0),
+    LqrWeights(root_rotation=3e3, hinge=300.0, velocity=0.01, control=200.0),
+)
+
+
+@dataclass(frozen=True)
+class LqrSettings:
+    """The regulators' cost ``weights``, in the order they are tried (each computed in the
+    same backward pass, tried when the body falls with the one before); ``epsilon`` the
+    finite difference step of the linearization; ``threads`` that linearize in
+    parallel."""
+
+    weights: tuple[LqrWeights, ...] = DEFAULT_WEIGHTS
+    epsilon: float = 1e-6
+    threads: int = 2
+
+    def __post_init__(self) -> None:
+        if not self.weights:
+            raise ValueError("LQR settings need at least one set of weights")
+        if not self.epsilon > 0:
+            raise ValueError(f"LQR epsilon must be > 0, got {self.epsilon}")
+        if self.threads < 1:
+            raise ValueError(f"LQR threads must be >= 1, got {self.threads}")
 
     def report(self) -> dict:
         """The settings as ``report.json`` shows them."""
         return {"time-varying LQR around the residual-assisted run": {
-            "root_position_weight": self.root_position,
-            "root_rotation_weight": self.root_rotation, "hinge_weight": self.hinge,
-            "velocity_weight": self.velocity, "control_weight": self.control,
-            "alternative_weights": [list(pair) for pair in self.alternatives],
+            "weights_in_the_order_tried": [w.report() for w in self.weights],
             "finite_difference_step": self.epsilon,
         }}  # fmt: skip
 
@@ -200,15 +221,14 @@ def lqr_gains(
     settings: LqrSettings,
     progress: Callable[[int], None] | None = None,
 ) -> list[tuple[np.ndarray, np.ndarray]]:
-    """For each weight pair of ``settings`` (:meth:`LqrSettings.weight_pairs`), the
-    feedback gains ``K`` (T-1, nu, 2nv) float32 and feed-forward changes ``k`` (T-1, nu) of
-    every step of ``nominal`` (module docstring, items 2-3); ``progress`` gets the number
-    of steps done after each block."""
+    """For each set of weights of ``settings`` (in order), the feedback gains ``K``
+    (T-1, nu, 2nv) float32 and feed-forward changes ``k`` (T-1, nu) of every step of
+    ``nominal`` (module docstring, items 2-3); ``progress`` gets the number of steps done
+    after each block."""
     steps = nominal.n_steps - 1
-    pairs = settings.weight_pairs()
     out = [(np.zeros((steps, model.nu, 2 * model.nv), dtype=np.float32),
-            np.zeros((steps, model.nu))) for _ in pairs]  # fmt: skip
-    weights = [settings.state_weights(layout, velocity) for velocity, _ in pairs]
+            np.zeros((steps, model.nu))) for _ in settings.weights]  # fmt: skip
+    weights = [w.state_weights(layout) for w in settings.weights]
     values = [(np.diag(w), np.zeros(2 * model.nv)) for w in weights]
     datas = [mujoco.MjData(model) for _ in range(settings.threads)]
     block = BLOCK_STEPS * settings.threads
@@ -224,9 +244,9 @@ def lqr_gains(
             models = [row for part in parts for row in part]
             for i in range(end - 1, start - 1, -1):
                 a, b, defect = models[i - start]
-                for j, (_, control) in enumerate(pairs):
-                    gain, out[j][1][i], values[j] = riccati_step(a, b, defect, weights[j],
-                                                                 control, values[j])  # fmt: skip
+                for j, cost in enumerate(settings.weights):
+                    gain, out[j][1][i], values[j] = riccati_step(
+                        a, b, defect, weights[j], cost.control, values[j])  # fmt: skip
                     out[j][0][i] = gain
             if progress is not None:
                 progress(steps - start)
@@ -244,12 +264,12 @@ class LqrPolicy:
         settings: LqrSettings,
         progress: Callable[[int], None] | None = None,
     ) -> None:
-        self.model, self.nominal, self.pairs = model, nominal, settings.weight_pairs()
+        self.model, self.nominal, self.weights = model, nominal, settings.weights
         self.regulators = lqr_gains(model, layout, nominal, settings, progress)
         self.choice = 0
 
     def choose(self, index: int) -> None:
-        """Use the regulator of weight pair ``index`` (:meth:`LqrSettings.weight_pairs`)."""
+        """Use the regulator of ``settings.weights[index]``."""
         self.choice = index
 
     @property

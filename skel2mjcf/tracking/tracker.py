@@ -340,9 +340,9 @@ class _Planned:
 class _Stabilized:
     """Drives the motors by the time-varying LQR (:mod:`.lqr`) around ``assisted``, the
     greedy controller's residual-assisted run of the same clip; nothing but the motors acts
-    on the body. Of the regulators of the settings' weight pairs it keeps the first that
-    holds the body up over the whole run, else the one that held it longest (each tried in
-    a closed loop of its own from the run's first state); ``choice`` says what each did."""
+    on the body. Each of the settings' regulators is tried in a closed loop of its own
+    from the run's first state; the one kept holds the body up longest, and of those that
+    hold it to the end, has the smallest mean joint error. ``choice`` says what each did."""
 
     def __init__(self, model: mujoco.MjModel, layout: ModelLayout, assisted: TrackingResult,
                  settings: LqrSettings, progress: Callable[[int], None] | None = None,
@@ -351,36 +351,39 @@ class _Stabilized:
                                    assisted.residual, layout)  # fmt: skip
         self.policy = LqrPolicy(model, layout, nominal, settings, progress)
         self.layout = layout
-        held = []
-        for index, (velocity, control) in enumerate(self.policy.pairs):
+        dt, tried = model.opt.timestep, []
+        for index, weights in enumerate(self.policy.weights):
             self.policy.choose(index)
-            held.append(self._steps_held(model, assisted.reference))
+            tried.append(self._trial(model, assisted.reference))
             if said is not None:
-                said(f"regulator {index + 1} (velocity weight {velocity:g}, control weight "
-                     f"{control:g}): held {held[-1] * model.opt.timestep:.2f}/"
-                     f"{self.n_steps * model.opt.timestep:.2f} s")  # fmt: skip
-            if held[-1] == self.n_steps:
-                break
-        self.policy.choose(int(np.argmax(held)))
+                said(f"regulator {index + 1}/{len(self.policy.weights)} "
+                     f"({', '.join(f'{k} {v:g}' for k, v in weights.report().items())}): "
+                     f"held {tried[-1][0] * dt:.2f}/{self.n_steps * dt:.2f} s, "
+                     f"{tried[-1][1]:.1f} mm")  # fmt: skip
+        self.policy.choose(min(range(len(tried)), key=lambda k: (-tried[k][0], tried[k][1])))
         self.choice = {
             "kept": self.policy.choice + 1,
-            "tried": [{"velocity_weight": v, "control_weight": c,
-                       "held_s": round(h * model.opt.timestep, 4)}
-                      for (v, c), h in zip(self.policy.pairs, held, strict=False)],
+            "tried": [{**w.report(), "held_s": round(held * dt, 4), "mean_joint_error_mm":
+                       round(error, 3)} for w, (held, error) in zip(self.policy.weights, tried,
+                                                                  strict=True)],
         }  # fmt: skip
 
-    def _steps_held(self, model: mujoco.MjModel, reference: ReferenceMotion) -> int:
-        """Steps the current regulator runs from the nominal's first state before the body
-        falls or the simulation diverges (:attr:`n_steps`: none)."""
+    def _trial(self, model: mujoco.MjModel, reference: ReferenceMotion) -> tuple[int, float]:
+        """The steps the current regulator runs from the nominal's first state before the
+        body falls or the simulation diverges (:attr:`n_steps`: neither), and the mean joint
+        position error (mm) against ``reference`` over those steps."""
         data = mujoco.MjData(model)
         data.qpos[:], data.qvel[:] = self.policy.nominal.qpos[0], self.policy.nominal.qvel[0]
+        total = 0.0
         for i in range(self.n_steps):
             mujoco.mj_step1(model, data)
-            if _diverged(data) or _fallen(data.xpos[self.layout.body_ids], reference.body_pos[i]):
-                return i
+            body = data.xpos[self.layout.body_ids]
+            if _diverged(data) or _fallen(body, reference.body_pos[i]):
+                return i, 1000.0 * total / max(i, 1)
+            total += float(np.linalg.norm(body - reference.body_pos[i], axis=1).mean())
             self(data, i)
             mujoco.mj_step2(model, data)
-        return self.n_steps
+        return self.n_steps, 1000.0 * total / max(self.n_steps, 1)
 
     @property
     def n_steps(self) -> int:
