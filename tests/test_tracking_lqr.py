@@ -156,7 +156,7 @@ def test_gains_do_not_depend_on_the_threads() -> None:
 
 def test_a_falling_regulator_gives_way_to_the_next() -> None:
     """A first regulator whose feedback is far too strong fells the body; the tracker
-    keeps the other one, which holds, and reports both."""
+    computes the next one, which holds, keeps it and reports both."""
     rash = LqrSettings(weights=(LqrWeights(velocity=10.0, control=1e-3), LqrWeights()))
     result = track(walk(), walk_body(), residual=False, duration=SLICE, planner=rash)
     choice = tracking_report(result)["lqr_regulators"]
@@ -179,12 +179,10 @@ def test_lqr_tracks_the_walk_without_residual() -> None:
     assert "time-varying LQR around the residual-assisted run" in report["controller"]
     assert assisted["residual_assistance"] and assisted["residual_force_mean_pct_bw"] > 0.5
     assert report["assisted_run"]["mean_joint_error_mm"] == assisted["mean_joint_error_mm"]
-    tried = report["lqr_regulators"]["tried"]
-    assert len(tried) == len(DEFAULT_WEIGHTS)
-    kept = tried[report["lqr_regulators"]["kept"] - 1]
-    assert kept["held_s"] == SLICE
-    assert kept["mean_joint_error_mm"] == min(t["mean_joint_error_mm"] for t in tried
-                                              if t["held_s"] == SLICE)  # fmt: skip
+    # the first regulator holds the walk, so no other is computed
+    assert report["lqr_regulators"]["kept"] == 1
+    (tried,) = report["lqr_regulators"]["tried"]
+    assert tried["held_s"] == SLICE and tried["velocity"] == DEFAULT_WEIGHTS[0].velocity
 
 
 def test_lqr_is_the_default(tmp_path, capsys) -> None:

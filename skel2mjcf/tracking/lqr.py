@@ -32,9 +32,10 @@ optimization", IROS 2012):
 How much feedback keeps the body up depends on the clip: stronger feedback pushes the body
 further from the run it was linearized along, into contacts that run never made, and on a
 marginal clip one set of weights holds where its neighbours fall.
-The regulators of a few sets of weights (:data:`DEFAULT_WEIGHTS`) are therefore computed
-in the same backward pass (one linearization, a Riccati recursion each) and the tracker
-tries them in turn (:meth:`LqrPolicy.choose`).
+The tracker therefore tries the regulators of a few sets of weights (:data:`DEFAULT_WEIGHTS`)
+in turn, one linearization each, until one holds the body up (:class:`LqrSettings`).
+:func:`lqr_gains` can also compute several regulators from one linearization, which
+trades memory (one set of gains per regulator) for time.
 
 The gains are stored in float32 (nu × 2·nv per step: 0.18 MB per 0.1 s of clip at 2 ms).
 """
@@ -103,10 +104,9 @@ DEFAULT_WEIGHTS = (
 
 @dataclass(frozen=True)
 class LqrSettings:
-    """The regulators' cost ``weights``, in the order they are tried (each computed in the
-    same backward pass, tried when the body falls with the one before); ``epsilon`` the
-    finite difference step of the linearization; ``threads`` that linearize in
-    parallel."""
+    """The regulators' cost ``weights``, in the order the tracker tries them (the next when
+    the body falls with the one before); ``epsilon`` the finite difference step of the
+    linearization; ``threads`` that linearize in parallel."""
 
     weights: tuple[LqrWeights, ...] = DEFAULT_WEIGHTS
     epsilon: float = 1e-6

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import mujoco
 import numpy as np
@@ -340,32 +340,40 @@ class _Planned:
 class _Stabilized:
     """Drives the motors by the time-varying LQR (:mod:`.lqr`) around ``assisted``, the
     greedy controller's residual-assisted run of the same clip; nothing but the motors acts
-    on the body. Each of the settings' regulators is tried in a closed loop of its own
-    from the run's first state; the one kept holds the body up longest, and of those that
-    hold it to the end, has the smallest mean joint error. ``choice`` says what each did."""
+    on the body. The settings' regulators are computed one at a time, in order (so that
+    at most two are held, whatever the clip's length), each tried in a closed loop of its
+    own from the run's first state; the first that holds the body up to the end is kept,
+    else the one that held it longest. ``choice`` says what each tried did."""
 
     def __init__(self, model: mujoco.MjModel, layout: ModelLayout, assisted: TrackingResult,
-                 settings: LqrSettings, progress: Callable[[int], None] | None = None,
+                 settings: LqrSettings,
+                 progress: Callable[[int], Callable[[int], None] | None] | None = None,
                  said: Callable[[str], None] | None = None):  # fmt: skip
+        """``progress`` gives, for the regulator of each number (from 1), the step-count
+        callback of its linearization; ``said`` gets a line per regulator tried."""
         nominal = Nominal.from_run(assisted.qpos, assisted.qvel, assisted.ctrl,
                                    assisted.residual, layout)  # fmt: skip
-        self.policy = LqrPolicy(model, layout, nominal, settings, progress)
-        self.layout = layout
-        dt, tried = model.opt.timestep, []
-        for index, weights in enumerate(self.policy.weights):
-            self.policy.choose(index)
+        self.layout, dt, tried = layout, model.opt.timestep, []
+        best = None
+        for index, weights in enumerate(settings.weights):
+            self.policy = LqrPolicy(model, layout, nominal, replace(settings, weights=(weights,)),
+                                    None if progress is None else progress(index + 1))  # fmt: skip
             tried.append(self._trial(model, assisted.reference))
             if said is not None:
-                said(f"regulator {index + 1}/{len(self.policy.weights)} "
+                said(f"regulator {index + 1}/{len(settings.weights)} "
                      f"({', '.join(f'{k} {v:g}' for k, v in weights.report().items())}): "
                      f"held {tried[-1][0] * dt:.2f}/{self.n_steps * dt:.2f} s, "
                      f"{tried[-1][1]:.1f} mm")  # fmt: skip
-        self.policy.choose(min(range(len(tried)), key=lambda k: (-tried[k][0], tried[k][1])))
+            if best is None or tried[-1][0] > tried[best[0]][0]:
+                best = (index, self.policy)
+            if tried[-1][0] == self.n_steps:
+                break
+        self.policy = best[1]
         self.choice = {
-            "kept": self.policy.choice + 1,
+            "kept": best[0] + 1,
             "tried": [{**w.report(), "held_s": round(held * dt, 4), "mean_joint_error_mm":
-                       round(error, 3)} for w, (held, error) in zip(self.policy.weights, tried,
-                                                                  strict=True)],
+                       round(error, 3)} for w, (held, error) in zip(settings.weights, tried,
+                                                                  strict=False)],
         }  # fmt: skip
 
     def _trial(self, model: mujoco.MjModel, reference: ReferenceMotion) -> tuple[int, float]:
@@ -523,8 +531,11 @@ def track(
                             searched)  # fmt: skip
         plant = planned.servo.model
     elif assisted is not None:
-        linearized = _seconds_progress(progress, f"{clip.source}: linearized", reference.dt,
-                                       assisted.n_steps - 1, start)  # fmt: skip
+
+        def linearized(number: int) -> Callable[[int], None] | None:
+            return _seconds_progress(progress, f"{clip.source}: regulator {number}: linearized",
+                                     reference.dt, assisted.n_steps - 1, start)  # fmt: skip
+
         planned = _Stabilized(model, layout, assisted, planner, linearized,
                               None if progress is None
                               else lambda line: progress(f"{clip.source}: {line}"))  # fmt: skip
