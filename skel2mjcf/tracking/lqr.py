@@ -37,7 +37,8 @@ in turn, one linearization each, until one holds the body up (:class:`LqrSetting
 :func:`lqr_gains` can also compute several regulators from one linearization, which
 trades memory (one set of gains per regulator) for time.
 
-The gains are stored in float32 (nu × 2·nv per step: 0.18 MB per 0.1 s of clip at 2 ms).
+The gains are stored in float32 (nu × 2·nv = 43 × 138 per step: 1.2 MB per 0.1 s of clip
+at 2 ms).
 """
 
 from __future__ import annotations
