@@ -28,7 +28,7 @@ from skel2mjcf.motion import read_motion
 from skel2mjcf.skeleton import JOINT_NAMES
 from skel2mjcf.tracking import track
 from skel2mjcf.tracking.layout import ModelLayout
-from skel2mjcf.tracking.lqr import DEFAULT_WEIGHTS, LqrPolicy, LqrSettings, Nominal
+from skel2mjcf.tracking.lqr import LqrPolicy, LqrSettings, Nominal
 from skel2mjcf.tracking.tracker import FALL_FRACTION, HEAD, PELVIS, scene_model
 
 DIRECTIONS = {"forward": (0.0, 1.0), "backward": (0.0, -1.0), "right": (-1.0, 0.0),
@@ -74,7 +74,7 @@ def main() -> None:
     assisted = track(clip, built, residual=True, consistent=True)
     nominal = Nominal.from_run(assisted.qpos, assisted.qvel, assisted.ctrl, assisted.residual,
                                layout)  # fmt: skip
-    policy = LqrPolicy(model, layout, nominal, LqrSettings(weights=DEFAULT_WEIGHTS[:1]))
+    policy = LqrPolicy(model, layout, nominal, LqrSettings())  # the first set of weights
     weight = layout.mass * float(np.linalg.norm(model.opt.gravity))
     dt = model.opt.timestep
     fell, error = closed_loop(model, layout, policy, assisted.reference, np.zeros(3), (0, 0))

@@ -33,7 +33,8 @@ How much feedback keeps the body up depends on the clip: stronger feedback pushe
 further from the run it was linearized along, into contacts that run never made, and on a
 marginal clip one set of weights holds where its neighbours fall.
 The tracker therefore tries the regulators of a few sets of weights (:data:`DEFAULT_WEIGHTS`)
-in turn, one linearization each, until one holds the body up (:class:`LqrSettings`).
+in turn, one linearization each, until one holds the body up (:class:`LqrSettings`;
+:class:`LqrPolicy` is the regulator of one set).
 :func:`lqr_gains` can also compute several regulators from one linearization, which
 trades memory (one set of gains per regulator) for time.
 
@@ -45,7 +46,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import mujoco
 import numpy as np
@@ -255,7 +256,8 @@ def lqr_gains(
 
 
 class LqrPolicy:
-    """The closed-loop motor controls around ``nominal`` (module docstring, item 4)."""
+    """The closed-loop motor controls around ``nominal`` (module docstring, item 4) of the
+    regulator of the first of ``settings.weights``."""
 
     def __init__(
         self,
@@ -265,13 +267,9 @@ class LqrPolicy:
         settings: LqrSettings,
         progress: Callable[[int], None] | None = None,
     ) -> None:
-        self.model, self.nominal, self.weights = model, nominal, settings.weights
-        self.regulators = lqr_gains(model, layout, nominal, settings, progress)
-        self.choice = 0
-
-    def choose(self, index: int) -> None:
-        """Use the regulator of ``settings.weights[index]``."""
-        self.choice = index
+        self.model, self.nominal = model, nominal
+        first = replace(settings, weights=settings.weights[:1])
+        self.gains, self.feedforward = lqr_gains(model, layout, nominal, first, progress)[0]
 
     @property
     def n_steps(self) -> int:
@@ -282,7 +280,6 @@ class LqrPolicy:
         """Motor controls (nu,) asked at the state of ``data`` for step ``step`` <
         :attr:`n_steps`, before the motors' ``ctrlrange`` (the caller clips them)."""
         nominal = self.nominal
-        gains, feedforward = self.regulators[self.choice]
         error = state_difference(self.model, data.qpos, data.qvel, nominal.qpos[step],
                                  nominal.qvel[step])  # fmt: skip
-        return nominal.ctrl[step] + feedforward[step] + gains[step] @ error
+        return nominal.ctrl[step] + self.feedforward[step] + self.gains[step] @ error
