@@ -457,7 +457,6 @@ def track(
     feedback by foot placement (:mod:`.placement`). ``progress`` gets one line per simulated
     second.
 
-
     A run stops at a fall, or when the simulation diverges (non-finite or runaway state,
     :func:`_diverged`): ``diverged`` is then set and its metrics are not to be used."""
     if planner is not None and residual:
