@@ -30,7 +30,7 @@ import mujoco
 import numpy as np
 import trimesh
 
-from skel2mjcf.mjcf.inertia import format_mass_fraction_table, mass_fractions_from_masses
+from skel2mjcf.mjcf.inertia import format_mass_fraction_markdown, mass_fractions_from_masses
 from skel2mjcf.mjcf.scene import scene_xml
 from skel2mjcf.outputs import FolderExistsError, atomic_folder, check_name
 from skel2mjcf.skeleton import JOINT_NAMES
@@ -253,9 +253,7 @@ def _readme(name: str, meta: Mapping[str, Any], report_text: str | None) -> str:
         "Model share of body mass per segment (limbs: one side) next to de Leva (1996), "
         "J. Biomech. 29(9):1223-1230.",
         "",
-        "```",
-        format_mass_fraction_table(summary["segment_mass_table"]),
-        "```",
+        format_mass_fraction_markdown({"this model": summary["segment_mass_table"]}),
     ]
     if report_text:
         lines += ["", "## Match against the numpy reference", "", "```", report_text, "```"]

@@ -17,7 +17,7 @@ Everything is in the SKEL world REST frame (q = 0): metres, kilograms, Y up.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -41,6 +41,9 @@ _GRID_OFFSET = (np.sqrt(2.0) - 1.0, np.sqrt(3.0) - 1.0)
 #: The sampled volume is corrected to the exact one when they differ by less than this.
 _MAX_CORRECTION = 0.1
 _MAX_RAY_TESTS = 2e6
+#: Points nearer than this (m) to two bone segments count as tied (see nearest_segment).
+_TIE_DISTANCE = 1e-9
+_POINT_CHUNK = 8192
 
 
 @dataclass(frozen=True)
@@ -152,16 +155,32 @@ def bone_segments(
     return joints, ends
 
 
-def nearest_segment(points: np.ndarray, starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
-    """Index of the line segment (starts[j], ends[j]) nearest to each point (N, 3)."""
+def nearest_segment(
+    points: np.ndarray, starts: np.ndarray, ends: np.ndarray, tie: float = _TIE_DISTANCE
+) -> np.ndarray:
+    """Index of the line segment (starts[j], ends[j]) nearest to each point (N, 3), metres.
+
+    Segments that meet at a joint are equally near to every point whose nearest point on
+    both is that joint: a whole cone of the body. Left to argmin, such exact ties are decided
+    by the last bit of round-off, so the mass split would move with the BLAS kernel or a
+    1e-10 change of the joint regressor. Segments within ``tie`` (m) of the nearest one are
+    therefore ranked by the point's distance to each segment's line: a point in the cone
+    beyond a joint goes to the segment whose extension it lies along.
+    """
+    points = np.asarray(points, dtype=np.float64)
     axis = ends - starts
-    length2 = np.maximum(np.einsum("jk,jk->j", axis, axis), 1e-12)
-    along = points @ axis.T - np.einsum("jk,jk->j", starts, axis)  # (p - s_j)·a_j
-    ps = points @ starts.T
-    rel2 = np.einsum("nk,nk->n", points, points)[:, None] - 2 * ps + np.sum(starts**2, axis=1)
-    t = np.clip(along / length2, 0.0, 1.0)
-    d2 = rel2 - 2 * t * along + t * t * length2
-    return np.argmin(d2, axis=1)
+    length = np.maximum(np.linalg.norm(axis, axis=1), 1e-12)
+    unit = axis / length[:, None]
+    labels = np.empty(len(points), dtype=np.int64)
+    for lo in range(0, len(points), _POINT_CHUNK):
+        rel = points[lo : lo + _POINT_CHUNK, None, :] - starts[None]  # (n, J, 3)
+        along = np.einsum("njk,jk->nj", rel, unit)
+        closest = np.clip(along, 0.0, length)
+        dist = np.linalg.norm(rel - closest[..., None] * unit, axis=2)
+        off_line = np.linalg.norm(rel - along[..., None] * unit, axis=2)
+        near = dist <= dist.min(axis=1, keepdims=True) + tie
+        labels[lo : lo + _POINT_CHUNK] = np.argmin(np.where(near, off_line, np.inf), axis=1)
+    return labels
 
 
 def cell_labels(
@@ -368,4 +387,21 @@ def format_mass_fraction_table(rows: Sequence[dict]) -> str:
             f"{r['segment']:<10} {r['model_percent']:8.2f} {r['de_leva_male']:12.2f} "
             f"{r['de_leva_female']:12.2f} {r['mass_kg']:7.2f}"
         )
+    return "\n".join(lines)
+
+
+def format_mass_fraction_markdown(tables: Mapping[str, Sequence[dict]]) -> str:
+    """A Markdown table of segment shares (% of body mass) beside de Leva's male and female.
+
+    ``tables`` maps a column header (e.g. "this model", "stand-in male") to rows of
+    :func:`mass_fraction_table`; every table lists the same segments in the same order.
+    Model READMEs and the project's docs both print their tables with this function.
+    """
+    columns = list(tables.values())
+    header = [*tables, "de Leva male", "de Leva female"]
+    lines = ["| segment | " + " | ".join(header) + " |", "|---" * (len(header) + 1) + "|"]
+    for i, first in enumerate(columns[0]):
+        shares = [f"{rows[i]['model_percent']:.2f}" for rows in columns]
+        leva = [f"{first['de_leva_male']:.2f}", f"{first['de_leva_female']:.2f}"]
+        lines.append(f"| {first['segment']} | " + " | ".join(shares + leva) + " |")
     return "\n".join(lines)
