@@ -25,7 +25,9 @@ def folder(built, tmp_path_factory):
 
 def test_layout_and_mesh_files(folder):
     names = {p.name for p in folder.iterdir()}
-    assert names == {"subject.xml", "scene.xml", "assets", "README.md", "model.json", MARKER}
+    assert names == {
+        "subject.xml", "scene.xml", "assets", "README.md", "NOTICE", "model.json", MARKER
+    }  # fmt: skip
     assert is_complete(folder)
     meshes = sorted(p.name for p in (folder / "assets").iterdir())
     assert meshes and all(m.endswith(".obj") for m in meshes)
@@ -161,3 +163,17 @@ def test_readme_snippet_runs_from_the_model_folder(folder):
     )  # fmt: skip
     assert done.returncode == 0, done.stderr
     assert int(done.stdout) > 24
+
+
+def test_notice_and_version(folder, synthetic_male, tmp_path):
+    """model.json names the skel2mjcf version; NOTICE says what the meshes derive from: the
+    user's SKEL files (their licence) or the stand-in (Apache-2.0, not SKEL)."""
+    import skel2mjcf
+
+    meta = json.loads((folder / "model.json").read_text())
+    assert meta["skel2mjcf_version"] == skel2mjcf.__version__
+    licensed = (folder / "NOTICE").read_text()
+    assert meta["source"] in licensed and "derived" in licensed and "licence" in licensed
+    stand_in = write_model_folder(build(np.zeros(10), model=synthetic_male), tmp_path, "s")
+    text = (stand_in / "NOTICE").read_text()
+    assert "not SKEL" in text and "Apache License 2.0" in text and "derived from" not in text
