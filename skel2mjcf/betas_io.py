@@ -10,13 +10,20 @@ Accepted formats (one subject per row, 10 values each):
 Fewer than 10 values per row are zero-padded (β components are zero-mean, so zero means
 "average along that direction") with a :class:`BetasPaddingWarning`; more than 10 values,
 NaN/Inf, non-numeric data, an empty or missing file raise :class:`BetasError` naming the file.
+
+``.npy``/``.npz`` files are never unpickled: their header is read first, and a file that is
+not one (text, a pickle, truncated), or one holding an object array (which only unpickling
+could read), is refused with a message saying which it is.
 """
 
 from __future__ import annotations
 
 import re
 import warnings
+import zipfile
+from collections.abc import Callable
 from pathlib import Path
+from typing import BinaryIO
 
 import numpy as np
 
@@ -24,6 +31,11 @@ from skel2mjcf.skeleton import NUM_BETAS
 from skel2mjcf.validation import InputError
 
 TEXT_SUFFIXES = (".txt", ".csv", ".dat")
+#: The first bytes of every .npy file, and of a zip archive (an .npz).
+NPY_MAGIC = np.lib.format.MAGIC_PREFIX
+ZIP_MAGIC = b"PK"
+#: Bytes of a file's start that an error message shows, as text and as bytes.
+_SHOWN_BYTES, _SHOWN_BINARY = 24, 8
 
 
 class BetasError(InputError):
@@ -34,9 +46,31 @@ class BetasPaddingWarning(UserWarning):
     """A β file had fewer than 10 values per row; the rest were set to zero."""
 
 
+def _starts_with(head: bytes) -> str:
+    """What a file's first bytes ``head`` show it is, for a message (``it starts with ...``)."""
+    shown = head[:_SHOWN_BYTES]
+    if all(32 <= b < 127 or b in b"\t\r\n" for b in shown):
+        return (f"it starts with {shown.decode('ascii')!r}: text; a text file of β is read when "
+                f"named {', '.join(TEXT_SUFFIXES)}")  # fmt: skip
+    shown, kind = head[:_SHOWN_BINARY], ""
+    if head.startswith(NPY_MAGIC):
+        kind = ": an .npy array; name it .npy"
+    elif head.startswith(ZIP_MAGIC):
+        kind = ": a zip archive; an .npz of β is read when named .npz"
+    elif head.startswith(b"\x80"):
+        kind = ": a Python pickle, which skel2mjcf refuses to load for safety"
+    return f"it starts with {shown!r}{kind}"
+
+
 def _read_text(path: Path) -> np.ndarray:
+    try:
+        text = path.read_text()
+    except UnicodeDecodeError:
+        with path.open("rb") as stream:
+            head = stream.read(_SHOWN_BYTES)
+        raise BetasError(f"{path}: not a text file ({_starts_with(head)})") from None
     rows = []
-    for lineno, line in enumerate(path.read_text().splitlines(), start=1):
+    for lineno, line in enumerate(text.splitlines(), start=1):
         line = line.split("#", 1)[0].strip()
         if not line:
             continue
@@ -52,29 +86,77 @@ def _read_text(path: Path) -> np.ndarray:
     return np.array(rows)
 
 
+def _header_reader(version: tuple[int, int]) -> Callable[[BinaryIO], tuple]:
+    """NumPy's reader of an .npy header of format ``version`` (shape, order, dtype)."""
+    if version == (1, 0):
+        return np.lib.format.read_array_header_1_0
+    return np.lib.format.read_array_header_2_0
+
+
+def _read_npy_stream(stream: BinaryIO, where: str) -> np.ndarray:
+    """The array of one seekable ``.npy`` stream, its header checked before any data is read:
+    no unpickling, whatever the file holds. ``where`` names the stream in messages."""
+    head = stream.read(_SHOWN_BYTES)
+    preamble = np.lib.format.MAGIC_LEN  # the magic string and the format version
+    if len(head) < preamble and (head.startswith(NPY_MAGIC) or NPY_MAGIC.startswith(head)):
+        raise BetasError(f"{where}: a truncated .npy file (it ends after {len(head)} bytes)")
+    if not head.startswith(NPY_MAGIC):
+        raise BetasError(f"{where}: not a NumPy .npy file ({_starts_with(head)})")
+    stream.seek(preamble)
+    version = (head[preamble - 2], head[preamble - 1])
+    try:
+        _, _, dtype = _header_reader(version)(stream)
+    except (ValueError, EOFError) as exc:
+        raise BetasError(f"{where}: a truncated or damaged .npy file ({exc})") from None
+    if dtype.hasobject:
+        raise BetasError(
+            f"{where}: a pickled object array (dtype {dtype}), which skel2mjcf refuses to load "
+            "for safety; save β as numbers: np.save(path, np.asarray(betas, dtype=float))"
+        )
+    stream.seek(0)
+    try:
+        return np.lib.format.read_array(stream, allow_pickle=False)
+    except (ValueError, EOFError) as exc:
+        raise BetasError(f"{where}: a truncated or damaged .npy file ({exc})") from None
+
+
+def _read_npy(path: Path) -> np.ndarray:
+    with path.open("rb") as stream:
+        return _read_npy_stream(stream, str(path))
+
+
 def _read_npz(path: Path) -> np.ndarray:
-    with np.load(path, allow_pickle=False) as data:
-        keys = list(data.keys())
-        if "betas" in keys:
-            return data["betas"]
-        if len(keys) == 1:
-            return data[keys[0]]
-    raise BetasError(f"{path}: expected a key 'betas' or a single array, found keys {keys}")
+    """The ``betas`` array of an ``.npz`` archive, or its only array (each member read as by
+    :func:`_read_npy_stream`)."""
+    with path.open("rb") as stream:
+        head = stream.read(_SHOWN_BYTES)
+    if not head.startswith(ZIP_MAGIC):
+        raise BetasError(f"{path}: not a NumPy .npz file ({_starts_with(head)})")
+    try:
+        with zipfile.ZipFile(path) as archive:
+            keys = [n.removesuffix(".npy") for n in archive.namelist() if n.endswith(".npy")]
+            key = "betas" if "betas" in keys else (keys[0] if len(keys) == 1 else None)
+            if key is None:
+                raise BetasError(
+                    f"{path}: expected a key 'betas' or a single array, found keys {keys}"
+                )
+            with archive.open(f"{key}.npy") as member:
+                return _read_npy_stream(member, f"{path} (array {key!r})")
+    except zipfile.BadZipFile as exc:
+        raise BetasError(f"{path}: a truncated or damaged .npz file ({exc})") from None
 
 
 def _read_raw(path: Path) -> np.ndarray:
     suffix = path.suffix.lower()
     try:
         if suffix == ".npy":
-            return np.load(path, allow_pickle=False)
+            return _read_npy(path)
         if suffix == ".npz":
             return _read_npz(path)
-    except BetasError:
-        raise
-    except (ValueError, OSError, EOFError) as exc:
-        raise BetasError(f"{path}: cannot read as {suffix} ({exc})") from None
-    if suffix in TEXT_SUFFIXES:
-        return _read_text(path)
+        if suffix in TEXT_SUFFIXES:
+            return _read_text(path)
+    except OSError as exc:
+        raise BetasError(f"{path}: cannot read the file ({exc})") from None
     raise BetasError(
         f"{path}: unknown β file type {suffix!r} (use .npy, .npz, {', '.join(TEXT_SUFFIXES)})"
     )

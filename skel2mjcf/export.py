@@ -5,6 +5,11 @@ Each frame's SKEL pose is mapped to ``qpos`` of a built model, MuJoCo poses it
 :class:`~skel2mjcf.corrective_skin.CorrectiveSkin`, so the skin is SKEL's own (pose
 correctives included). Vertices are written in SKEL's vertex order (``skin_template_v``,
 ``skel_template_v``) and faces, in the SKEL world frame (Y up, the body faces +Z), metres.
+
+A clip may hold far more frames than a mesh sequence needs (a ``skel2mjcf track`` run's
+``simulated.npz`` holds every 2 ms simulation step): :func:`frame_step` picks every n-th
+frame for about a wanted rate, so that each written mesh is one of the clip's own frames,
+never an interpolated pose.
 """
 
 from __future__ import annotations
@@ -58,9 +63,17 @@ def posed_meshes(
             yield skin_world @ SKEL_TO_MUJOCO, (bone_world @ SKEL_TO_MUJOCO if bones else None)
 
 
-def write_mesh(path: Path, vertices: np.ndarray, faces: np.ndarray) -> None:
+def frame_step(clip_fps: float, fps: float) -> int:
+    """The step ``n`` (≥ 1) for which every n-th frame of a clip at ``clip_fps`` Hz comes
+    closest to ``fps`` Hz: the frames kept are then at ``clip_fps / n`` Hz."""
+    if not np.isfinite(fps) or fps <= 0:
+        raise ValueError(f"the frame rate must be a positive number, got {fps}")
+    return max(1, round(clip_fps / fps))
+
+
+def write_mesh(path: Path, vertices: np.ndarray, faces: np.ndarray) -> int:
     """Write one mesh as OBJ (text) or PLY (binary, float64) by ``path``'s suffix, keeping
-    the vertex order and every face as given."""
+    the vertex order and every face as given; returns the file's size in bytes."""
     mesh = trimesh.Trimesh(vertices=vertices, faces=faces, process=False, validate=False)
     if path.suffix == ".obj":
         text = export_obj(mesh, include_normals=False, include_color=False,
@@ -71,6 +84,7 @@ def write_mesh(path: Path, vertices: np.ndarray, faces: np.ndarray) -> None:
                                     include_attributes=False))  # fmt: skip
     else:
         raise ValueError(f"{path}: mesh format must be one of {', '.join(MESH_FORMATS)}")
+    return path.stat().st_size
 
 
 def frame_names(n_frames: int, fmt: str, bones: bool) -> list[tuple[str, str | None]]:
@@ -91,13 +105,15 @@ def export_motion(
     *,
     fmt: str = "obj",
     bones: bool = False,
-    progress: Callable[[int, int], None] | None = None,
+    progress: Callable[[int, int, int], None] | None = None,
 ) -> list[Path]:
     """Write one mesh file per frame (see :func:`posed_meshes`) into ``out_dir``.
 
     Files are written to a scratch folder beside ``out_dir`` and moved in only when every
-    frame is done, so a failure leaves nothing half-written. ``progress(done, total)`` is
-    called after each frame. Returns the written paths, skin and bone files interleaved.
+    frame is done, so a failure leaves nothing half-written. ``progress(done, total,
+    written)`` is called after each frame, ``written`` the bytes of the files so far (after
+    the first frame, ``written · total`` estimates the whole output). Returns the written
+    paths, skin and bone files interleaved.
     """
     if fmt not in MESH_FORMATS:
         raise ValueError(f"format must be one of {', '.join(MESH_FORMATS)}, got {fmt!r}")
@@ -107,14 +123,15 @@ def export_motion(
     skin_faces = built.model.skin_template_f
     bone_faces = built.model.skel_template_f
     scratch = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
+    written_bytes = 0
     try:
         frames = posed_meshes(built, poses, trans, bones=bones)
         for i, ((skin, bone), (skin_name, bone_name)) in enumerate(zip(frames, names, strict=True)):
-            write_mesh(scratch / skin_name, skin, skin_faces)
+            written_bytes += write_mesh(scratch / skin_name, skin, skin_faces)
             if bone_name is not None:
-                write_mesh(scratch / bone_name, bone, bone_faces)
+                written_bytes += write_mesh(scratch / bone_name, bone, bone_faces)
             if progress is not None:
-                progress(i + 1, len(names))
+                progress(i + 1, len(names), written_bytes)
         out.mkdir(exist_ok=True)
         written = []
         for skin_name, bone_name in names:

@@ -1,5 +1,7 @@
 """Reading β files: every accepted format, padding and every rejected input."""
 
+import pickle
+
 import numpy as np
 import pytest
 
@@ -97,3 +99,73 @@ def test_bad_arrays(tmp_path):
 def test_betas_error_is_value_error():
     with pytest.raises(ValueError):
         validate_betas(np.zeros(12))
+
+
+def _npy_bytes(array: np.ndarray, tmp_path) -> bytes:
+    np.save(tmp_path / "scratch.npy", array)
+    return (tmp_path / "scratch.npy").read_bytes()
+
+
+@pytest.mark.parametrize(
+    "name, content, match",
+    [
+        ("b.npy", b"0.1 0.2\n", r"not a NumPy \.npy file \(it starts with '0\.1 0\.2\\n': text"),
+        ("b.npy", pickle.dumps([0.0] * 10), r"not a NumPy \.npy file .* a Python pickle, which "
+         "skel2mjcf refuses to load for safety"),
+        ("b.npy", b"PK\x03\x04\x14\x00", r"not a NumPy \.npy file .* a zip archive"),
+        ("b.npy", b"\x93NUM", r"a truncated \.npy file \(it ends after 4 bytes\)"),
+        ("b.npz", b"1 2 3", r"not a NumPy \.npz file \(it starts with '1 2 3': text"),
+        ("b.txt", b"\x80\x04\x95\xff", r"not a text file .* a Python pickle"),
+    ],
+)  # fmt: skip
+def test_files_that_are_not_what_their_name_says(tmp_path, name, content, match):
+    """Each is named for what it is not: the message says what it is, never how to unpickle."""
+    path = tmp_path / name
+    path.write_bytes(content)
+    with pytest.raises(BetasError, match=match) as info:
+        load_betas(path)
+    assert str(info.value).startswith(str(path)) and "allow_pickle" not in str(info.value)
+
+
+def test_object_arrays_are_refused_unread(tmp_path):
+    """An object array is pickled data: refused from its header in an .npy and an .npz."""
+    betas = np.array([0.5] * 10, dtype=object)
+    np.save(tmp_path / "o.npy", betas)
+    np.savez(tmp_path / "o.npz", betas=betas)
+    for path in (tmp_path / "o.npy", tmp_path / "o.npz"):
+        with pytest.raises(
+            BetasError, match=r"a pickled object array .* refuses to load for safety"
+        ):
+            load_betas(path)
+
+
+def test_truncated_arrays(tmp_path):
+    whole = _npy_bytes(np.zeros(10), tmp_path)
+    for cut in (30, len(whole) - 8):  # inside the header, inside the data
+        (tmp_path / "t.npy").write_bytes(whole[:cut])
+        with pytest.raises(BetasError, match=r"t\.npy: a truncated or damaged \.npy file"):
+            load_betas(tmp_path / "t.npy")
+    np.savez(tmp_path / "z.npz", betas=np.zeros(10))
+    (tmp_path / "t.npz").write_bytes((tmp_path / "z.npz").read_bytes()[:40])
+    with pytest.raises(BetasError, match=r"t\.npz: a truncated or damaged \.npz file"):
+        load_betas(tmp_path / "t.npz")
+
+
+def test_compressed_npz_and_wrong_shape(tmp_path):
+    np.savez_compressed(tmp_path / "c.npz", betas=np.ones((2, 10)))
+    np.testing.assert_array_equal(load_betas(tmp_path / "c.npz"), np.ones((2, 10)))
+    np.save(tmp_path / "w.npy", np.zeros((3, 4, 10)))
+    with pytest.raises(BetasError, match=r"shape \(10,\) or \(N, 10\), got \(3, 4, 10\)"):
+        load_betas(tmp_path / "w.npy")
+
+
+def test_cli_reports_a_text_npy_as_bad_input(tmp_path, capsys):
+    """``skel2mjcf --betas text.npy``: exit 2 (bad input), one honest line, nothing written."""
+    from skel2mjcf.cli import main
+
+    path = tmp_path / "b.npy"
+    path.write_text("0 0 0 0 0 0 0 0 0 0\n")
+    assert main(["--betas", str(path), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert "not a NumPy .npy file" in err and "allow_pickle" not in err
+    assert not (tmp_path / "out").exists()

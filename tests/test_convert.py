@@ -252,3 +252,29 @@ def test_console_lists_are_cut_short() -> None:
     assert f"marker{LISTED_NAMES}_tx" not in line
     assert _short_list(names[:3]) == "marker0_tx, marker1_tx, marker2_tx"
     assert _short_list([]) == "-"
+
+
+def test_convert_console_says_what_it_applied(tmp_path, reference, capsys) -> None:
+    """A treadmill-like clip: without --treadmill-speed the console guesses and suggests a
+    speed; with one it says which belt speed it added, and neither guesses nor suggests."""
+    from skel2mjcf.bundled import demo_walk_path
+    from skel2mjcf.convert.postprocess import walking_direction
+    from skel2mjcf.motion import read_motion, write_skel_motion
+
+    walk = read_motion(demo_walk_path()).slice(0, 120)
+    direction = walking_direction(walk, reference)
+    belt = walk.replace(trans=walk.trans - 1.2 * walk.times[:, None] * direction)
+    clip = write_skel_motion(belt, tmp_path / "belt.npz")
+    betas = tmp_path / "b.txt"
+    betas.write_text("0.5 -0.25\n")
+    assert main(["convert", str(clip), "--out", str(tmp_path / "a.npz")]) == 0
+    guessed = capsys.readouterr().out
+    assert "treadmill: likely" in guessed and "try --treadmill-speed" in guessed
+    assert "the clip's own" in guessed and "mass not set" in guessed
+    argv = ["convert", str(clip), "--out", str(tmp_path / "b.npz"), "--treadmill-speed", "1.2"]
+    with pytest.warns(UserWarning, match="zero-padding"):
+        assert main([*argv, "--betas", str(betas)]) == 0
+    applied = capsys.readouterr().out
+    assert "treadmill: belt 1.20 m/s added (--treadmill-speed)" in applied
+    assert "treadmill: likely" not in applied and "try --treadmill-speed" not in applied
+    assert "β [+0.50 -0.25 +0.00" in applied and "from --betas" in applied

@@ -142,6 +142,29 @@ def test_convert_command_writes_clip_and_report(tmp_path, reference, legs, capsy
     assert report["floor_penetration_m"] < 0.01
 
 
+def test_convert_console_says_what_it_applied(tmp_path, reference, legs, capsys) -> None:
+    """--fit-betas --stature --treadmill-speed: the console gives the belt speed it added
+    (no treadmill verdict, no suggested speed), the fitted β (2 decimals), the stature
+    fitted to the measured one and the .osim's mass."""
+    poses, trans = _walk(40)
+    columns = _degrees(opensim_coordinates(reference, np.zeros(10), poses, trans))
+    mot = tmp_path / "walk.mot"
+    _write_mot(mot, columns, np.arange(len(poses)) / FPS, "inDegrees=yes\n")
+    out = tmp_path / "clip.npz"
+    status = main(["convert", str(mot), "--osim", str(legs), "--fit-betas", "--stature", "1.75",
+                   "--treadmill-speed", "0.4", "--out", str(out)])  # fmt: skip
+    assert status == 0
+    printed = capsys.readouterr().out
+    report = json.loads(out.with_suffix(".report.json").read_text())
+    assert report["treadmill"]["belt_speed_m_s"] == 0.4 and report["betas_from"] == "fitted"
+    assert "treadmill: belt 0.40 m/s added (--treadmill-speed)" in printed
+    assert "treadmill: likely" not in printed and "try --treadmill-speed" not in printed
+    betas = " ".join(f"{b:+.2f}" for b in report["betas"])
+    assert f"β [{betas}], fitted to the .osim's segment lengths (--fit-betas)" in printed
+    assert f"stature {report['stature_m']:.3f} m, fitted to --stature 1.750 m" in printed
+    assert "mass 35.0 kg (the .osim's)" in printed
+
+
 def test_bsm_pelvis_translation_is_the_opensim_pelvis_origin(tmp_path, reference, legs) -> None:
     """A BSM file written by skel2mjcf, posed by OpenSim on a BSM-convention model (the
     fixture: SKEL's own axes and joint centres), puts every joint where SKEL does: so

@@ -37,7 +37,10 @@ def test_stands_still_without_residual() -> None:
     assert not report["fell"] and report["seconds_tracked"] == pytest.approx(1.0)
     assert report["mean_joint_error_mm"] < 6.0  # the soft contacts sink ~1-3 mm
     assert report["unmet_root_force_pct_bw"]["max"] < 5.0
-    assert max(report["foot_skating_mm"].values()) < 5.0
+    assert max(report["foot_skating_total_mm"].values()) < 5.0
+    per_stance = report["foot_skating_per_stance_mm"]  # one stance per foot, the whole run
+    assert per_stance["stances"] == 2
+    assert per_stance["max"] == pytest.approx(max(report["foot_skating_total_mm"].values()))
 
 
 def test_walk_with_residual_tracks_closely() -> None:

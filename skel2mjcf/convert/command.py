@@ -119,6 +119,57 @@ def _short_list(names: list[str]) -> str:
     return f"{shown} and {more} more (all in the JSON report)" if more > 0 else shown
 
 
+#: What each ``betas_from`` of a report means, for the console.
+BETAS_ORIGINS = {
+    "fitted": "fitted to the .osim's segment lengths (--fit-betas)",
+    "given": "from --betas",
+    "clip": "the clip's own",
+    "mean": "the mean body, β = 0 (no --betas)",
+}
+
+
+def treadmill_line(treadmill: dict) -> str:
+    """The report's ``treadmill`` entry as a console line: the belt speed applied when one
+    was given (then no verdict and no suggestion), else whether the trial looks like one."""
+    belt = treadmill["belt_speed_m_s"]
+    on_belt = f"stance foot {treadmill['stance_foot_speed_m_s']:+.2f} m/s"
+    if belt is None:
+        verdict = "likely" if treadmill["likely"] else "no"
+        return (f"treadmill: {verdict} (pelvis travel {treadmill['pelvis_travel_speed_m_s']:.2f} "
+                f"m/s, {on_belt})")  # fmt: skip
+    after = treadmill.get("stance_foot_speed_with_belt_m_s")
+    if after is None:
+        return f"treadmill: --treadmill-speed {belt:g}, no belt motion added ({on_belt})"
+    return (f"treadmill: belt {belt:.2f} m/s added (--treadmill-speed): {on_belt} before, "
+            f"{after:+.2f} m/s with the belt")  # fmt: skip
+
+
+def _stature_line(report: dict) -> str:
+    """How the fitted body's stature (m) came about: ``--stature``, the model's head-top
+    marker, or the segment lengths alone."""
+    fitted = f"stature {report['stature_m']:.3f} m"
+    measured, marker = report["measured_stature_m"], report["opensim_stature_m"]
+    if measured is not None:
+        return f"{fitted}, fitted to --stature {measured:.3f} m"
+    if marker is not None:
+        return f"{fitted}, fitted to the model's head-top marker ({marker:.3f} m)"
+    return f"{fitted}, from the segment lengths (the model has no head-top marker; see --stature)"
+
+
+def subject_lines(report: dict) -> list[str]:
+    """The body the clip is for: gender, β (2 decimals) and where they come from, with
+    --fit-betas the fitted stature (m), and the mass (kg) the clip carries, if any."""
+    betas = " ".join(f"{b:+.2f}" for b in report["betas"])
+    lines = [f"subject: {report['gender']}, β [{betas}], {BETAS_ORIGINS[report['betas_from']]}"]
+    if report["betas_from"] == "fitted":
+        lines.append(f"  {_stature_line(report)}")
+    if report["mass_kg"] is not None:
+        lines.append(f"  mass {report['mass_kg']:.1f} kg (the .osim's)")
+    else:
+        lines.append("  mass not set (track uses the SKEL body's own, from its volume)")
+    return lines
+
+
 def summary(report: dict) -> str:
     """The report as a few readable lines."""
     lines = [f"{report['motion']}: {report['frames']} frames at {report['fps']:g} fps "
@@ -135,7 +186,6 @@ def summary(report: dict) -> str:
         clipped = report["clipped_dofs_frames"]
         lines.append("DOFs at a range limit (frames): "
                      + (", ".join(f"{k} {v}" for k, v in clipped.items()) or "none"))  # fmt: skip
-    t = report["treadmill"]
     lines.append(
         f"floor offset {100 * report['floor_offset_m']:.1f} cm (varies by "
         f"{100 * report['floor_drift_m']:.1f} cm), foot skating "
@@ -144,9 +194,8 @@ def summary(report: dict) -> str:
         f"{report['peak_root_acceleration_m_s2']:.1f} m/s², peak hinge "
         f"{report['peak_hinge_acceleration_rad_s2']:.0f} rad/s²"
     )
-    lines.append(f"treadmill: {'likely' if t['likely'] else 'no'} (pelvis travel "
-                 f"{t['pelvis_travel_speed_m_s']:.2f} m/s, stance foot "
-                 f"{t['stance_foot_speed_m_s']:+.2f} m/s)")  # fmt: skip
+    lines.append(treadmill_line(report["treadmill"]))
+    lines += subject_lines(report)
     lines += [f"note: {n}" for n in report["notes"]]
     return "\n".join(lines)
 

@@ -146,6 +146,16 @@ def _filtered(clip: MotionClip, cutoff: float) -> MotionClip:
     )
 
 
+def _betas_origin(options: ConversionOptions, source: str) -> str:
+    """Where the clip's β come from: ``fitted`` (``fit_betas``), ``given`` (``betas``),
+    ``clip`` (a SKEL clip's own) or ``mean`` (β = 0: a BSM file holds no shape)."""
+    if options.fit_betas:
+        return "fitted"
+    if options.betas is not None:
+        return "given"
+    return "clip" if source == "skel" else "mean"
+
+
 def convert_motion(
     path: str | os.PathLike, options: ConversionOptions | None = None
 ) -> tuple[MotionClip, dict]:
@@ -193,6 +203,7 @@ def convert_motion(
         "likely": guess.likely, "pelvis_travel_speed_m_s": guess.travel_speed,
         "stance_foot_speed_m_s": guess.stance_foot_speed,
         "stance_foot_vs_heel_toe_deg": guess.foot_angle_deg,
+        "belt_speed_m_s": options.treadmill_speed,
     }  # fmt: skip
     if guess.likely and options.treadmill_speed is None:
         report["notes"].append(
@@ -216,6 +227,7 @@ def convert_motion(
     report["peak_hinge_acceleration_rad_s2"] = hinge
     report["frames"], report["fps"] = clip.n_frames, clip.fps
     report["betas"] = [float(b) for b in clip.subject_betas]
+    report["betas_from"] = _betas_origin(options, report["input"])
     report["gender"] = clip.gender
     report.setdefault("mass_kg", None)
     return clip, report

@@ -12,8 +12,12 @@
   ``residual_force_*`` are then 0 and ``unmet_root_force_*`` say what was asked of the
   contacts and not delivered. ``reference_residual_force_pct_bw`` is the same measure at the
   reference states themselves: the clip's own dynamic inconsistency on this body.
-- **Foot skating**: horizontal distance (mm) the floor contact points of each foot slid
-  (mean contact-point speed integrated over the steps in contact).
+- **Foot skating** (:func:`foot_skating`): horizontal distance (mm) the floor contact points
+  of a foot slid (their mean speed integrated over the steps in contact).
+  ``foot_skating_total_mm`` is that distance over the whole run, per foot: it grows with
+  the run's length. ``foot_skating_per_stance_mm`` is the distance slid in each stance (a
+  foot's stay on the floor, :func:`stances`), mean and max over both feet, and the number
+  of stances: the figure to compare with a clip's skating per step.
 - **Followed reference**: how far the state the controller followed was moved from the
   clip to make it contact-consistent (the largest lift out of the floor and sideways
   balance shift, mm; see :mod:`skel2mjcf.tracking.reference`).
@@ -37,6 +41,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.ndimage import uniform_filter1d
 
+from skel2mjcf.motion.contact import true_runs
 from skel2mjcf.skeleton import JOINT_NAMES
 from skel2mjcf.tracking.tracker import PELVIS, TrackingResult
 
@@ -48,13 +53,17 @@ BODY_GROUPS = {
     "arms": ("scapula_r", "humerus_r", "ulna_r", "radius_r", "hand_r",
              "scapula_l", "humerus_l", "ulna_l", "radius_l", "hand_l"),
 }  # fmt: skip
+#: Contact gaps up to this long (s) inside a stance are flicker, not a new step.
+STANCE_GAP_S = 0.05
+#: Contact runs shorter than this (s) are touches (a scuff in swing), not stances.
+MIN_STANCE_S = 0.1
 #: The keys of ``report.json`` that a diverged run reports as null: its numbers mean nothing.
 MEASURED_KEYS = (
     "mean_joint_error_mm", "max_joint_error_mm", "root_position_error_mm",
     "group_mean_error_mm", "residual_force_mean_pct_bw", "residual_force_max_pct_bw",
-    "residual_torque_Nm", "unmet_root_force_pct_bw", "foot_skating_mm",
-    "ground_force_bw", "saturation_pct", "saturated_motors", "most_loaded_motors",
-    "per_joint_mean_error_mm", "per_frame",
+    "residual_torque_Nm", "unmet_root_force_pct_bw", "foot_skating_total_mm",
+    "foot_skating_per_stance_mm", "ground_force_bw", "saturation_pct", "saturated_motors",
+    "most_loaded_motors", "per_joint_mean_error_mm", "per_frame",
 )  # fmt: skip
 
 
@@ -134,11 +143,37 @@ def write_grf_csv(result: TrackingResult, path) -> None:
     np.savetxt(path, table, delimiter=",", header=header, comments="", fmt="%.5f")
 
 
-def foot_skating_mm(result: TrackingResult) -> dict[str, float]:
-    """Sliding distance (mm) of each foot's floor contacts over the run."""
-    slip = np.nan_to_num(result.foot_slip, nan=0.0)
-    total = 1000.0 * slip.sum(axis=0) * result.dt
-    return {"right": round(float(total[0]), 2), "left": round(float(total[1]), 2)}
+def stances(in_contact: np.ndarray, dt: float) -> list[tuple[int, int]]:
+    """``[start, stop)`` steps of each stance of one foot, from whether it touches the floor
+    at each step (T,) of ``dt`` s: runs of contact, gaps up to :data:`STANCE_GAP_S` bridged
+    (contact flickers as the foot rolls), runs shorter than :data:`MIN_STANCE_S` dropped (a
+    scuff in swing is no stance)."""
+    bridged: list[tuple[int, int]] = []
+    for start, stop in true_runs(in_contact):
+        if bridged and (start - bridged[-1][1]) * dt <= STANCE_GAP_S:
+            bridged[-1] = (bridged[-1][0], stop)
+        else:
+            bridged.append((start, stop))
+    return [(start, stop) for start, stop in bridged if (stop - start) * dt >= MIN_STANCE_S]
+
+
+def foot_skating(slip: np.ndarray, dt: float) -> dict[str, dict]:
+    """Foot skating of a run (see the module docstring) from the mean horizontal speed of
+    each foot's floor contacts ``slip`` (T, 2) m/s, right and left, NaN without contact,
+    at steps of ``dt`` s. ``total_mm``: per foot, the distance slid over the whole run, every
+    contact counted; ``per_stance_mm``: the distance slid in each stance (:func:`stances`),
+    ``mean`` and ``max`` over both feet (0 without a stance), and ``stances``, their number."""
+    slid = 1000.0 * np.nan_to_num(slip, nan=0.0) * dt  # mm per step
+    per_stance = np.array([
+        slid[start:stop, k].sum()
+        for k in range(slid.shape[1])
+        for start, stop in stances(~np.isnan(slip[:, k]), dt)
+    ])  # fmt: skip
+    total = slid.sum(axis=0)
+    return {
+        "total_mm": {"right": round(float(total[0]), 2), "left": round(float(total[1]), 2)},
+        "per_stance_mm": {"stances": len(per_stance), **_stats(per_stance, 2)},
+    }
 
 
 def torque_load(result: TrackingResult) -> np.ndarray:
@@ -196,6 +231,7 @@ def _measured_report(result: TrackingResult) -> dict:
     grf = ground_force_bw(result)
     offset = result.reference.root_offset if result.reference.root_offset is not None else 0.0
     seconds = (result.n_steps - 1) * result.dt
+    skating = foot_skating(result.foot_slip, result.dt)
     duration = (result.reference.n_steps - 1) * result.dt
     g = result.gains
     return {
@@ -220,7 +256,8 @@ def _measured_report(result: TrackingResult) -> dict:
             _pct_bw(result, result.raw_reference_residual)
         ),
         "max_root_offset_mm": round(1000.0 * float(np.abs(offset).max(initial=0.0)), 2),
-        "foot_skating_mm": foot_skating_mm(result),
+        "foot_skating_total_mm": skating["total_mm"],
+        "foot_skating_per_stance_mm": skating["per_stance_mm"],
         "followed_reference": {
             "max_lift_mm": round(1000.0 * float(result.reference.lift.max()), 2),
             "max_balance_shift_mm": round(1000.0 * float(np.abs(result.reference.shift).max()), 2),
