@@ -33,6 +33,7 @@ import os
 import shutil
 import signal
 import sys
+import threading
 import time
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
@@ -273,18 +274,20 @@ def _run_here(work, items, outcomes, todo, retries, progress) -> None:
 
 
 @contextmanager
-def _worker_start() -> Iterator[None]:
-    """While worker processes start (they inherit both): :data:`THREAD_ENV` in
-    ``os.environ``, and SIGINT ignored, so that a Ctrl-C, which the terminal sends to every
-    process of the group, reaches only this process (which then stops the workers), even
-    while a worker is still importing."""
+def child_start() -> Iterator[None]:
+    """While child processes (workers, a video's renderer) start, for them to inherit:
+    :data:`THREAD_ENV` in ``os.environ``, and SIGINT ignored (from the main thread), so that
+    a Ctrl-C, which the terminal sends to every process of the group, reaches only this
+    process (which then stops its children), even while a child is still importing."""
     saved = {k: os.environ.get(k) for k in THREAD_ENV}
     os.environ.update(THREAD_ENV)
-    sigint = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    main_thread = threading.current_thread() is threading.main_thread()
+    sigint = signal.signal(signal.SIGINT, signal.SIG_IGN) if main_thread else None
     try:
         yield
     finally:
-        signal.signal(signal.SIGINT, sigint)
+        if main_thread:
+            signal.signal(signal.SIGINT, sigint)
         for key, value in saved.items():
             if value is None:
                 os.environ.pop(key, None)
@@ -322,7 +325,7 @@ def _run_pool(work, items, outcomes, todo, jobs, retries, progress) -> None:
         while queue or running:
             while queue and len(running) < 2 * jobs:  # one queued per worker hides latency
                 index = queue.pop(0)
-                with _worker_start():  # workers start on demand, at submit
+                with child_start():  # workers start on demand, at submit
                     running[pool.submit(_pool_attempt, work, items[index])] = index
             finished, _ = wait(running, return_when=FIRST_COMPLETED)
             if any(isinstance(f.exception(), BrokenProcessPool) for f in finished):

@@ -1,8 +1,9 @@
 """Offscreen pictures of a generated model: skin, bones, or both (skin translucent).
 
-Rendering needs an OpenGL backend without a display: set ``MUJOCO_GL=egl`` (Debian
-packages ``libegl1 libgl1-mesa-dri``) or ``MUJOCO_GL=osmesa`` (``libosmesa6``).
-:class:`RenderUnavailable` is raised with that advice when no backend loads.
+Rendering needs an OpenGL backend. :func:`check_gl_backend` picks one once per process:
+``MUJOCO_GL`` when it is set, else (on Linux without a display) EGL, then OSMesa, the first
+that renders in a short child process; :class:`RenderUnavailable` says which failed and
+how to install one (Debian: ``libegl1 libgl1-mesa-dri`` or ``libosmesa6``).
 
 Cameras: the model is Z up and the SKEL body faces -Y in MuJoCo's world, so the front
 view looks along +Y and the side view (the body's right side) along +X.
@@ -10,7 +11,13 @@ view looks along +Y and the side view (the body's right side) along +X.
 
 from __future__ import annotations
 
+import functools
+import importlib
+import os
+import signal
 import struct
+import subprocess
+import sys
 import zlib
 from collections.abc import Sequence
 from pathlib import Path
@@ -27,6 +34,23 @@ SHOW_MODES = ("skin", "bones", "both")
 TRANSLUCENT_SKIN_ALPHA = 0.35
 BACKGROUND_GREY = 0.92
 HEADLIGHT_AMBIENT, HEADLIGHT_DIFFUSE = 0.45, 0.65
+#: Offscreen backends tried, in this order, on Linux when MUJOCO_GL is unset.
+OFFSCREEN_BACKENDS = ("egl", "osmesa")
+DISPLAY_VARIABLES = ("DISPLAY", "WAYLAND_DISPLAY")
+EXIT_NO_GL = 3  # the exit status of a command that needs OpenGL and finds no backend
+PROBE_TIMEOUT_S = 60.0
+_INSTALL_HINT = (
+    "install Mesa's EGL (Debian: libegl1 libgl1-mesa-dri) or OSMesa (libosmesa6), or set MUJOCO_GL"
+)
+#: Run in a child process with MUJOCO_GL set: an OpenGL context made current and MuJoCo's
+#: rendering context on it, what ``mujoco.Renderer`` needs. A crashing driver kills only it.
+_PROBE = """\
+import mujoco
+gl = mujoco.GLContext(1, 1)
+gl.make_current()
+mujoco.MjrContext(mujoco.MjModel.from_xml_string("<mujoco/>"), 100).free()
+gl.free()
+"""
 
 
 class RenderUnavailable(RuntimeError):
@@ -66,21 +90,84 @@ def _frame_camera(
     return camera
 
 
-def check_gl_backend() -> None:
-    """Create and free a 1×1 OpenGL context; raises :class:`RenderUnavailable` when none can
-    be created (backend library missing or unloadable, no display device, bad MUJOCO_GL).
-    Any other error is not a missing backend and propagates."""
-    context_type = getattr(mujoco, "GLContext", None)
+def exit_description(status: int) -> str:
+    """A process's exit status in words: ``killed by SIGSEGV`` for -11, else ``exit status N``."""
+    if status >= 0:
+        return f"exit status {status}"
     try:
-        if context_type is None:
-            raise ImportError("this mujoco build has no GLContext")
-        context = context_type(1, 1)
-    except (ImportError, OSError, RuntimeError) as exc:
+        return f"killed by {signal.Signals(-status).name}"
+    except ValueError:
+        return f"killed by signal {-status}"
+
+
+def _probe(backend: str) -> str | None:
+    """None when ``backend`` (a MUJOCO_GL value, '' for MuJoCo's default) renders in a fresh
+    process, else why not, in one line. The probe runs beside this process's mujoco package,
+    so that it imports that one, not a ``mujoco`` folder where the command was started."""
+    env = {**os.environ, "MUJOCO_GL": backend}
+    beside_mujoco = Path(mujoco.__file__).parents[1]
+    try:
+        done = subprocess.run([sys.executable, "-c", _PROBE], env=env, cwd=beside_mujoco,
+                              capture_output=True, text=True, timeout=PROBE_TIMEOUT_S,
+                              check=False)  # fmt: skip
+    except subprocess.TimeoutExpired:
+        return f"no answer within {PROBE_TIMEOUT_S:g} s"
+    if done.returncode == 0:
+        return None
+    lines = [line.strip() for line in done.stderr.splitlines() if line.strip()]
+    return lines[-1] if lines and done.returncode > 0 else exit_description(done.returncode)
+
+
+def _candidates() -> tuple[str, ...]:
+    """The MUJOCO_GL values to try, best first: MuJoCo's default ('') off Linux and with a
+    display, then (on Linux) the offscreen backends."""
+    if sys.platform != "linux":
+        return ("",)
+    has_display = any(os.environ.get(name) for name in DISPLAY_VARIABLES)
+    return ("", *OFFSCREEN_BACKENDS) if has_display else OFFSCREEN_BACKENDS
+
+
+def _use_backend(backend: str) -> None:
+    """Set MUJOCO_GL to ``backend`` (child processes inherit it) and switch this process's
+    mujoco to it: ``import mujoco``, which importing skel2mjcf already ran, picks its GL
+    context class from MUJOCO_GL once, in the module ``mujoco.Renderer`` takes it from, so
+    that module is imported again."""
+    os.environ["MUJOCO_GL"] = backend
+    gl_module = importlib.import_module(mujoco.Renderer.__module__).gl_context
+    mujoco.GLContext = importlib.reload(gl_module).GLContext
+
+
+@functools.cache
+def _chosen_backend() -> tuple[str | None, str]:
+    """(backend, '') for the first backend that renders, or (None, why none does)."""
+    explicit = os.environ.get("MUJOCO_GL", "").strip()
+    failures = []
+    for backend in (explicit,) if explicit else _candidates():
+        problem = _probe(backend)
+        if problem is None:
+            if backend and not explicit:
+                _use_backend(backend)
+            return backend, ""
+        failures.append(f"{backend or 'default'}: {problem}")
+    return None, "; ".join(failures)
+
+
+def check_gl_backend() -> str:
+    """The OpenGL backend this process renders with (MUJOCO_GL's value; '' for MuJoCo's
+    default), chosen and checked once per process; raises :class:`RenderUnavailable`, one
+    line, when none renders.
+
+    An explicit MUJOCO_GL is only checked. Without it, on Linux with no display, EGL and
+    then OSMesa are tried, each in a short child process (a crashing driver kills only
+    that), and the first that renders goes into ``os.environ["MUJOCO_GL"]``, for this
+    process's mujoco and for the child processes it starts. Call it before rendering, and
+    before starting processes that render, so that they inherit the choice."""
+    backend, failures = _chosen_backend()
+    if backend is None:
         raise RenderUnavailable(
-            f"no OpenGL backend for offscreen rendering ({exc}); set MUJOCO_GL=egl "
-            "(Debian: libegl1 libgl1-mesa-dri) or MUJOCO_GL=osmesa (libosmesa6)"
-        ) from exc
-    context.free()
+            f"no OpenGL backend for offscreen rendering ({failures}); {_INSTALL_HINT}"
+        )
+    return backend
 
 
 def offscreen_renderer(model: mujoco.MjModel, width: int, height: int) -> mujoco.Renderer:

@@ -73,7 +73,8 @@ def _poses(args: argparse.Namespace) -> tuple[list[str], np.ndarray]:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Build the body, pose it, render each pose and write the PNGs."""
+    """Build the body, pose it, render each pose and write the PNGs; returns the exit status
+    (0, 2 on bad input, :data:`~skel2mjcf.render.EXIT_NO_GL` when no OpenGL backend renders)."""
     import sys
 
     from skel2mjcf.betas_io import BetasError, load_betas
@@ -81,7 +82,14 @@ def run(args: argparse.Namespace) -> int:
     from skel2mjcf.mjcf import build
     from skel2mjcf.model import ModelFileError
     from skel2mjcf.model_source import load_model
-    from skel2mjcf.render import RenderUnavailable, render_qpos, save_png, tile
+    from skel2mjcf.render import (
+        EXIT_NO_GL,
+        RenderUnavailable,
+        check_gl_backend,
+        render_qpos,
+        save_png,
+        tile,
+    )
 
     try:
         rows = load_betas(args.betas) if args.betas else np.zeros((1, 10))
@@ -93,6 +101,7 @@ def run(args: argparse.Namespace) -> int:
         betas = rows[0]
         width, height = (int(v) for v in args.size.lower().split("x"))
         names, poses = _poses(args)
+        check_gl_backend()  # before the work: without OpenGL there is nothing to draw
         model = load_model(args.model_dir, args.gender)
         built = build(betas, model=model, collision=None, actuators="none")
         qpos = built.mapping.qpos_from_skel(poses, np.zeros((len(poses), 3)))
@@ -105,7 +114,7 @@ def run(args: argparse.Namespace) -> int:
         return 2
     except RenderUnavailable as exc:
         print(f"skel2mjcf render: {exc}", file=sys.stderr)
-        return 3
+        return EXIT_NO_GL
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     for name, row in zip(names, images, strict=True):
