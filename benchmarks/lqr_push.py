@@ -27,9 +27,10 @@ from skel2mjcf.model_source import load_model
 from skel2mjcf.motion import read_motion
 from skel2mjcf.skeleton import JOINT_NAMES
 from skel2mjcf.tracking import track
+from skel2mjcf.tracking.falls import PELVIS, fallen
 from skel2mjcf.tracking.layout import ModelLayout
 from skel2mjcf.tracking.lqr import LqrPolicy, LqrSettings, Nominal
-from skel2mjcf.tracking.tracker import FALL_FRACTION, HEAD, PELVIS, scene_model
+from skel2mjcf.tracking.tracker import scene_model
 
 DIRECTIONS = {"forward": (0.0, 1.0), "backward": (0.0, -1.0), "right": (-1.0, 0.0),
               "left": (1.0, 0.0)}  # fmt: skip
@@ -50,8 +51,7 @@ def closed_loop(model, layout, policy: LqrPolicy, reference, push: np.ndarray,
         mujoco.mj_step1(model, data)
         body = data.xpos[layout.body_ids]
         errors.append(np.linalg.norm(body - reference.body_pos[i], axis=1).mean())
-        heights = body[[PELVIS, HEAD], 2]
-        if np.any(heights < FALL_FRACTION * reference.body_pos[i, [PELVIS, HEAD], 2]):
+        if fallen(body, reference.body_pos[i]):
             return True, 1000.0 * float(np.mean(errors))
         data.ctrl[:] = np.clip(policy(data, i), low, high)
         data.xfrc_applied[pelvis, :3] = push if window[0] <= i < window[1] else 0.0

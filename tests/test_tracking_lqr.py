@@ -13,7 +13,7 @@ import scipy.linalg
 from tracking_fixtures import WALK, walk, walk_body
 
 from skel2mjcf.cli import main
-from skel2mjcf.tracking import track, tracking_report
+from skel2mjcf.tracking import LqrPlanner, track, tracking_report
 from skel2mjcf.tracking.consistency import PASSES
 from skel2mjcf.tracking.layout import ModelLayout
 from skel2mjcf.tracking.lqr import (
@@ -88,7 +88,7 @@ PROGRESS: list[str] = []
 
 @functools.cache
 def _lqr_run():
-    return track(walk(), walk_body(), residual=False, duration=SLICE, planner=LqrSettings(),
+    return track(walk(), walk_body(), residual=False, duration=SLICE, planner=LqrPlanner(),
                  progress=PROGRESS.append)  # fmt: skip
 
 
@@ -160,7 +160,8 @@ def test_a_falling_regulator_gives_way_to_the_next() -> None:
     pelvis at half its height, takes longer than the other tests' slice.)"""
     rash = LqrWeights(velocity=10.0, control=1e-3, hinge=1e4)
     settings = LqrSettings(weights=(rash, LqrWeights()))
-    result = track(walk(), walk_body(), residual=False, duration=0.8, planner=settings)
+    result = track(walk(), walk_body(), residual=False, duration=0.8,
+                   planner=LqrPlanner(settings))  # fmt: skip
     choice = tracking_report(result)["lqr_regulators"]
     assert choice["kept"] == 2 and not result.fall_step
     assert choice["tried"][0]["held_s"] < 0.8 and choice["tried"][1]["held_s"] == 0.8
@@ -187,17 +188,14 @@ def test_lqr_tracks_the_walk_without_residual() -> None:
     assert tried["held_s"] == SLICE and tried["velocity"] == DEFAULT_WEIGHTS[0].velocity
 
 
-def test_lqr_is_the_default(tmp_path, capsys) -> None:
-    """A clip is tracked without residual, by the LQR, unless told otherwise; foot
-    placement, which feeds the greedy controller, then needs ``--planner greedy``."""
+def test_lqr_is_the_default(tmp_path) -> None:
+    """A clip is tracked without residual, by the LQR, unless told otherwise."""
     argv = ["track", str(WALK), "--duration", "0.1", "--out", str(tmp_path)]
     assert main(argv) == 0
     reports = list(tmp_path.glob("**/report.json"))
     assert [p.parent.name for p in reports] == ["no_residual"]
     report = json.loads(reports[0].read_text())
     assert not report["residual_assistance"] and "time-varying LQR" in str(report["controller"])
-    assert main([*argv, "--foot-placement", "--force"]) == 2
-    assert "--planner greedy" in capsys.readouterr().err
 
 
 def test_lqr_settings_refuse_nonsense() -> None:
@@ -208,4 +206,4 @@ def test_lqr_settings_refuse_nonsense() -> None:
         with pytest.raises(ValueError):
             LqrSettings(**bad)
     with pytest.raises(ValueError, match="residual"):
-        track(walk(), walk_body(), residual=True, planner=LqrSettings())
+        track(walk(), walk_body(), residual=True, planner=LqrPlanner())

@@ -101,11 +101,7 @@ def test_command_line_writes_the_report(tmp_path) -> None:
         ([str(WALK), "--jobs", "0"], "--jobs"),
         ([str(WALK), "--duration", "-1"], "--duration"),
         ([], "at least one CLIP"),
-        ([str(WALK), "--foot-placement"], "--foot-placement"),
-        (
-            [str(WALK), "--no-residual", "--planner", "sampling", "--foot-placement"],
-            "--foot-placement",
-        ),
+        ([str(WALK), "--threads", "0"], "threads"),
     ],
 )
 def test_command_line_rejects_bad_input(argv, message, tmp_path, capsys) -> None:

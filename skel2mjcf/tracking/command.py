@@ -10,6 +10,11 @@ per frame) and the simulated motion as a SKEL clip, ``simulated.npz`` (for ``ske
 export``), with ``--plot`` a PNG of the errors and ground forces over time,
 with ``--video`` an mp4 (or PNG frames). Each run's folder is written atomically
 (:func:`skel2mjcf.outputs.atomic_folder`); clips whose names collide get distinct folders.
+The results are in place before the pictures are drawn (the video in a child process, so
+that even a crashing GL driver cannot take them): a picture that fails is recorded in
+``report.json`` (``plot_error``, ``video_error``) and the run still counts as done.
+``--video`` picks an OpenGL backend before any work (:func:`skel2mjcf.render.check_gl_backend`)
+and without one ends with status 3.
 The runs go through :func:`skel2mjcf.batch.run_batch` (``--jobs``, ``--executor``,
 ``--resume``, ``--retries``), one progress line per run and per simulated second, then
 the table of runs done, skipped, retried and failed and the tracking summary (success
@@ -23,9 +28,11 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shutil
 import sys
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
-from functools import lru_cache
+from functools import lru_cache, partial
 from pathlib import Path
 
 import numpy as np
@@ -41,17 +48,20 @@ from skel2mjcf.model import GENDERS
 from skel2mjcf.model_source import load_model
 from skel2mjcf.motion import MotionClip, write_skel_motion
 from skel2mjcf.outputs import atomic_folder, is_complete, unique_names
-from skel2mjcf.tracking.beam import BeamSettings
+from skel2mjcf.render import EXIT_NO_GL, RenderUnavailable, check_gl_backend
 from skel2mjcf.tracking.controller import Gains
 from skel2mjcf.tracking.inputs import ClipListError, find_clips
 from skel2mjcf.tracking.lqr import LqrSettings
-from skel2mjcf.tracking.mpc import PlannerSettings
-from skel2mjcf.tracking.placement import PlacementGains
+from skel2mjcf.tracking.lqr_planner import LqrPlanner
+from skel2mjcf.tracking.planner import Planner
+from skel2mjcf.tracking.video import SceneFactory, write_video_in_child
 from skel2mjcf.validation import InputError
 
 DEMO_CLIP = demo_walk_path()
 MODES = {True: "residual", False: "no_residual"}
 EXIT_BAD_INPUT = 2
+#: ``--planner`` name -> the planner made from the parsed options.
+PLANNERS = {"lqr": lambda args: LqrPlanner(LqrSettings(threads=args.threads))}
 
 
 @dataclass(frozen=True)
@@ -74,9 +84,8 @@ class Job:
     plot: bool
     video: bool
     force: bool
-    planner: PlannerSettings | BeamSettings | LqrSettings | None = None
+    planner: Planner | None = None
     consistent: bool = False
-    placement: bool = False
     conversion: ConversionOptions = field(default_factory=ConversionOptions)
 
 
@@ -102,8 +111,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--video", action="store_true",
-        help="write tracking.mp4 (needs OpenGL and the video extra: imageio-ffmpeg; without "
-        "it, PNG frames)",
+        help="write tracking.mp4 (needs OpenGL: without MUJOCO_GL and a display, EGL or else "
+        "OSMesa; and the video extra: imageio-ffmpeg, without it PNG frames)",
     )  # fmt: skip
     parser.add_argument("--duration", type=float, metavar="S", help="track only the first S s")
     parser.add_argument(
@@ -131,33 +140,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="first move the followed root so that the clip's own residual falls (RRA-like)",
     )  # fmt: skip
     parser.add_argument(
-        "--foot-placement", action="store_true",
-        help="balance feedback without residual: aim the swing foot by the centre of mass "
-        "error and keep the stance leg on the planted foot (greedy controller only)",
+        "--planner", choices=tuple(PLANNERS), default="lqr",
+        help="how the motors alone carry the body (without residual): lqr, the time-varying "
+        "LQR around the residual-assisted run",
     )  # fmt: skip
     parser.add_argument(
-        "--planner", choices=("lqr", "greedy", "sampling", "beam"),
-        help="without residual: time-varying LQR around the residual-assisted run (lqr, the "
-        "default), greedy inverse dynamics, predictive-sampling MPC, or an offline beam "
-        "search over the whole clip (SAMCON-like); with residual only greedy",
-    )  # fmt: skip
-    parser.add_argument(
-        "--samples", type=int, metavar="N",
-        help=f"rollouts per MPC replan ({PlannerSettings.samples}) or per beam window "
-        f"({BeamSettings.samples})",
-    )  # fmt: skip
-    parser.add_argument("--horizon", type=float, default=PlannerSettings.horizon,
-                        help=f"MPC horizon in s ({PlannerSettings.horizon:g})")  # fmt: skip
-    for flag, kind, text in (("survivors", int, "states kept per window"),
-                             ("window", float, "window length in s"),
-                             ("seed", int, "seed of the sampling noise")):  # fmt: skip
-        default = getattr(BeamSettings, flag)
-        parser.add_argument(f"--{flag}", type=kind, default=default,
-                            help=f"beam: {text} ({default:g})")  # fmt: skip
-    parser.add_argument(
-        "--threads", type=int, default=BeamSettings.threads, metavar="T",
-        help=f"threads of the sampling and beam planners' rollouts and of the LQR's "
-        f"linearization ({BeamSettings.threads})",
+        "--threads", type=int, default=LqrSettings.threads, metavar="T",
+        help=f"threads of the planner's linearization ({LqrSettings.threads})",
     )  # fmt: skip
     add_conversion_arguments(parser, body=False)
     add_batch_arguments(parser, jobs_default=1)
@@ -192,24 +181,10 @@ def _optional_outputs(args: argparse.Namespace) -> bool:
     return plot
 
 
-def _planner(args: argparse.Namespace) -> PlannerSettings | BeamSettings | LqrSettings | None:
-    """The settings of ``--planner`` for the runs without residual (None: greedy; default:
-    the LQR); an explicit planner other than greedy sets ``args.residual`` off."""
-    name = args.planner or "lqr"
-    if name == "greedy":
-        return None
-    if args.planner is not None:
-        if args.residual:
-            raise InputError(f"--planner {name} tracks without residual: add --no-residual")
-        args.residual = False
-    samples = {} if args.samples is None else {"samples": args.samples}
+def _planner(args: argparse.Namespace) -> Planner:
+    """The planner of ``--planner`` for the runs without residual."""
     try:
-        if name == "lqr":
-            return LqrSettings(threads=args.threads)
-        if name == "sampling":
-            return PlannerSettings(horizon=args.horizon, threads=args.threads, **samples)
-        return BeamSettings(survivors=args.survivors, window=args.window, seed=args.seed,
-                            threads=args.threads, **samples)  # fmt: skip
+        return PLANNERS[args.planner](args)
     except ValueError as exc:
         raise InputError(str(exc)) from exc
 
@@ -241,9 +216,6 @@ def make_jobs(args: argparse.Namespace) -> list[Job]:
     except ValueError as exc:
         raise InputError(str(exc)) from exc
     planner = _planner(args)
-    if args.foot_placement and (args.residual or planner is not None):
-        raise InputError("--foot-placement feeds the greedy controller without residual: "
-                         "add --planner greedy and leave out --residual")  # fmt: skip
     modes = [args.residual] if args.residual is not None else (
         [True, False] if args.demo else [False]
     )  # fmt: skip
@@ -253,7 +225,7 @@ def make_jobs(args: argparse.Namespace) -> list[Job]:
             str(Path(args.out) / name / MODES[mode]), args.duration, args.strength,
             args.omega, args.toe_contact, args.balance, args.root_smoothing,
             plot, args.video, args.force, None if mode else planner, args.consistent,
-            args.foot_placement and not mode, conversion)
+            conversion)
         for clip, name, beta in zip(clips, unique_names(clips), betas, strict=True)
         for mode in modes
     ]  # fmt: skip
@@ -282,50 +254,102 @@ def _print_now(line: str) -> None:
 
 
 def run_job(job: Job) -> dict:
-    """Track one clip in one mode and write its output folder; returns the report."""
-    from skel2mjcf.tracking.metrics import tracking_report, write_grf_csv
-    from skel2mjcf.tracking.tracker import scene_model, track
+    """Track one clip in one mode and write its output folder; returns the report.
+
+    The results (``report.json``, ``grf.csv``, ``simulated.npz``) are in their final place
+    before the plot and the video are drawn, so neither can lose them; the folder is then
+    replaced by one with the pictures added. A picture that fails is recorded in the report
+    (``plot_error``, ``video_error``) and printed as one line on stderr: the run is done,
+    not failed, so the batch runner does not track it again."""
+    from skel2mjcf.tracking.metrics import tracking_report
+    from skel2mjcf.tracking.tracker import track
 
     clip, mass = load_clip_for_tracking(job.clip_path, job.conversion)
     gender = job.gender or clip.gender or "male"
     betas = job.betas if job.betas is not None else tuple(clip.subject_betas)
-    built = _built(betas, gender, job.model_dir, job.strength, job.video, mass)
+    built = _built(betas, gender, job.model_dir, job.strength, False, mass)
     result = track(clip, built, residual=job.residual, gains=Gains(omega=job.omega),
                    duration=job.duration, toe_contact=job.toe_contact, balance=job.balance,
                    root_smoothing=job.root_smoothing, planner=job.planner,
-                   consistent=job.consistent,
-                   placement=PlacementGains() if job.placement else None,
-                   progress=_print_now)  # fmt: skip
+                   consistent=job.consistent, progress=_print_now)  # fmt: skip
     report = tracking_report(result)
     report["gender"] = gender
     report["betas"] = [float(b) for b in betas]
     report["subject_mass_kg"] = mass
     out = Path(job.out_dir)
     with atomic_folder(out, force=job.force) as tmp:
-        write_grf_csv(result, tmp / "grf.csv")
-        poses, trans = built.mapping.skel_from_qpos(result.qpos)
-        simulated = MotionClip(poses, trans, np.array(betas), 1.0 / result.dt, gender,
-                               f"simulated tracking of {job.clip_path}")  # fmt: skip
-        write_skel_motion(simulated, tmp / "simulated.npz")
-        if job.plot:
-            from skel2mjcf.tracking.plot import plot_reports
-
-            plot_reports({MODES[job.residual]: report}, tmp / "errors.png")
-            report["plot"] = str(out / "errors.png")
-        if job.video:
-            from skel2mjcf.corrective_skin import CorrectiveSkin
-            from skel2mjcf.render import RenderUnavailable
-            from skel2mjcf.tracking.video import write_video
-
-            try:
-                model, _ = scene_model(built, job.toe_contact)
-                written = write_video(model, result.qpos, 1.0 / result.dt, tmp / "tracking.mp4",
-                                      skin=CorrectiveSkin(built, model))  # fmt: skip
-                report["video"] = str(out / written.relative_to(tmp))
-            except RenderUnavailable as exc:
-                report["video"] = f"not written: {exc}"
-        (tmp / "report.json").write_text(json.dumps(report, indent=1) + "\n")
+        _write_results(tmp, job, built, result, report)
+    if job.plot or job.video:
+        scene = partial(_video_scene, betas, gender, job.model_dir, job.strength, mass,
+                        job.toe_contact)  # fmt: skip
+        _add_pictures(job, out, report, result, scene)
     return report
+
+
+def _write_results(folder: Path, job: Job, built, result, report: dict) -> None:
+    """Write a run's results into ``folder``: ground forces, simulated motion, report."""
+    from skel2mjcf.tracking.metrics import write_grf_csv
+
+    write_grf_csv(result, folder / "grf.csv")
+    poses, trans = built.mapping.skel_from_qpos(result.qpos)
+    simulated = MotionClip(poses, trans, np.array(report["betas"]), 1.0 / result.dt,
+                           report["gender"], f"simulated tracking of {job.clip_path}")  # fmt: skip
+    write_skel_motion(simulated, folder / "simulated.npz")
+    _write_report(folder, report)
+
+
+def _write_report(folder: Path, report: dict) -> None:
+    """Write ``report`` as ``folder/report.json`` (both phases of a run's folder)."""
+    (folder / "report.json").write_text(json.dumps(report, indent=1) + "\n")
+
+
+def _video_scene(betas: tuple[float, ...], gender: str, model_dir: str | None,
+                 strength: float | None, mass: float | None, toe_contact: bool):  # fmt: skip
+    """The tracking scene of a run's body with skin and bones, and the skin's correctives:
+    what the video draws, made in the video's own process (:func:`write_video_in_child`)."""
+    from skel2mjcf.corrective_skin import CorrectiveSkin
+    from skel2mjcf.tracking.tracker import scene_model
+
+    built = _built(betas, gender, model_dir, strength, True, mass)
+    model, _ = scene_model(built, toe_contact)
+    return model, CorrectiveSkin(built, model)
+
+
+def _add_pictures(job: Job, out: Path, report: dict, result, scene: SceneFactory) -> None:
+    """Replace the finished folder ``out`` by a copy with the plot and the video the job
+    asks for, and its report saying where they are or why they are not."""
+    from skel2mjcf.tracking.plot import plot_reports
+
+    with atomic_folder(out, force=True) as tmp:
+        shutil.copytree(out, tmp, dirs_exist_ok=True)
+        if job.plot:
+            plot = tmp / "errors.png"
+            _draw(job, report, "plot", plot,
+                  lambda: plot_reports({MODES[job.residual]: report}, plot))  # fmt: skip
+        if job.video:
+            video, fps = tmp / "tracking.mp4", 1.0 / result.dt
+            _draw(job, report, "video", video,
+                  lambda: write_video_in_child(scene, result.qpos, fps, video))  # fmt: skip
+        _write_report(tmp, report)
+
+
+def _draw(job: Job, report: dict, kind: str, target: Path, draw: Callable[[], Path]) -> None:
+    """Run ``draw``, which writes the picture ``target`` (or beside it) in the folder that
+    becomes ``job.out_dir``, and record in ``report`` where it will be (``report[kind]``)
+    or, when it fails, why (``kind_error``, also one line on stderr; nothing of the picture
+    is left)."""
+    try:
+        report[kind] = str(Path(job.out_dir) / draw().relative_to(target.parent))
+    except Exception as exc:
+        target.unlink(missing_ok=True)
+        report[f"{kind}_error"] = _one_line(exc)
+        print(f"skel2mjcf track: {job.name} [{MODES[job.residual]}]: no {kind}: "
+              f"{report[f'{kind}_error']}", file=sys.stderr, flush=True)  # fmt: skip
+
+
+def _one_line(exc: Exception) -> str:
+    """``Type: message`` of ``exc`` on one line."""
+    return " ".join(f"{type(exc).__name__}: {exc}".split())
 
 
 def _progress(job: Job, outcome: Outcome) -> str:
@@ -349,11 +373,14 @@ def _progress(job: Job, outcome: Outcome) -> str:
     )
     if "video" in report:
         line += f"; video: {report['video']}"
+    line += "".join(f"; no {kind} (see stderr)" for kind in ("plot", "video")
+                    if f"{kind}_error" in report)  # fmt: skip
     return line
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run the ``track`` command; returns the exit status (0, 1 when some runs failed, 2).
+    """Run the ``track`` command; returns the exit status (0, 1 when some runs failed, 2 on
+    bad input, :data:`~skel2mjcf.render.EXIT_NO_GL` for ``--video`` without OpenGL).
 
     Raises :class:`skel2mjcf.batch.Interrupted` on SIGINT/SIGTERM (the CLI reports it)."""
     try:
@@ -361,6 +388,12 @@ def run(args: argparse.Namespace) -> int:
     except InputError as exc:
         print(f"skel2mjcf track: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    if args.video:
+        try:  # before any work; the workers and the renderers inherit the choice
+            check_gl_backend()
+        except RenderUnavailable as exc:
+            print(f"skel2mjcf track: {exc}", file=sys.stderr)
+            return EXIT_NO_GL
     outcomes = run_batch(
         run_job, jobs, [f"{j.name} {MODES[j.residual]}" for j in jobs],
         [Path(j.out_dir) for j in jobs],
@@ -382,8 +415,15 @@ def run(args: argparse.Namespace) -> int:
 
         print(summary_table(reports.values()))
     if args.demo and len(reports) > 1 and jobs[0].plot:
-        from skel2mjcf.tracking.plot import plot_reports
-
-        path = plot_reports(reports, Path(args.out) / DEMO_CLIP.stem / "errors.png")
-        print(f"wrote {path}")
+        _plot_demo(reports, Path(args.out) / DEMO_CLIP.stem / "errors.png")
     return exit_status(outcomes)
+
+
+def _plot_demo(reports: dict[str, dict], path: Path) -> None:
+    """The demo's plot of both modes together; a failure is one line on stderr."""
+    from skel2mjcf.tracking.plot import plot_reports
+
+    try:
+        print(f"wrote {plot_reports(reports, path)}")
+    except Exception as exc:
+        print(f"skel2mjcf track: no plot of both modes: {_one_line(exc)}", file=sys.stderr)

@@ -223,16 +223,11 @@ class TrackingController:
         #: the residual applied at the last step (residual mode's low-pass state)
         self._applied = np.zeros(6)
 
-    def desired_acceleration(
-        self, data: mujoco.MjData, step: int, target: tuple[np.ndarray, np.ndarray] | None = None
-    ) -> np.ndarray:
-        """``a_ref + kp·(q_ref ⊖ q) + kd·(v_ref - v)`` (nv,); ``target`` (qpos (nq,),
-        qvel (nv,)) replaces the reference state of ``step`` (e.g. moved by
-        :class:`~skel2mjcf.tracking.placement.FootPlacement`)."""
+    def desired_acceleration(self, data: mujoco.MjData, step: int) -> np.ndarray:
+        """``a_ref + kp·(q_ref ⊖ q) + kd·(v_ref - v)`` (nv,) at reference step ``step``."""
         ref = self.reference
-        qpos, qvel = (ref.qpos[step], ref.qvel[step]) if target is None else target
-        mujoco.mj_differentiatePos(self.model, self._error, 1.0, data.qpos, qpos)
-        return ref.qacc[step] + self.kp * self._error + self.kd * (qvel - data.qvel)
+        mujoco.mj_differentiatePos(self.model, self._error, 1.0, data.qpos, ref.qpos[step])
+        return ref.qacc[step] + self.kp * self._error + self.kd * (ref.qvel[step] - data.qvel)
 
     def inverse_dynamics(
         self, data: mujoco.MjData, acc: np.ndarray
@@ -416,14 +411,10 @@ class TrackingController:
             fixed |= out
         return free[:nx], weights
 
-    def __call__(
-        self, data: mujoco.MjData, step: int, target: tuple[np.ndarray, np.ndarray] | None = None
-    ) -> Command:
+    def __call__(self, data: mujoco.MjData, step: int) -> Command:
         """The command at reference step ``step`` for the state in ``data`` (after
-        ``mj_step1``: kinematics and contacts of the current state are computed), tracking
-        ``target`` instead of the reference state if given (see
-        :meth:`desired_acceleration`)."""
-        acc = self.desired_acceleration(data, step, target)
+        ``mj_step1``: kinematics and contacts of the current state are computed)."""
+        acc = self.desired_acceleration(data, step)
         force, slope = self.inverse_dynamics(data, acc)
         root = self.layout.root_dofs
         if self.residual:

@@ -43,7 +43,8 @@ from scipy.ndimage import uniform_filter1d
 
 from skel2mjcf.motion.contact import true_runs
 from skel2mjcf.skeleton import JOINT_NAMES
-from skel2mjcf.tracking.tracker import PELVIS, TrackingResult
+from skel2mjcf.tracking.falls import PELVIS
+from skel2mjcf.tracking.tracker import TrackingResult
 
 #: The SKEL bodies of each body group of the per-group errors.
 BODY_GROUPS = {

@@ -3,18 +3,17 @@
 :func:`track` puts the model on a floor, starts it in the clip's first state and runs
 ``mj_step`` at the model timestep for the length of the clip, with the motors driven by
 :class:`~skel2mjcf.tracking.controller.TrackingController` (optionally helped by a residual
-root wrench), by the predictive sampler of :mod:`.mpc`, by the controls the offline beam
-search of :mod:`.beam` found for the whole clip, or by the time-varying LQR of :mod:`.lqr`
-around the controller's residual-assisted run. It stops early when the body
-falls (pelvis or head below ``FALL_FRACTION`` of their reference height) or the simulation
-diverges. Everything the metrics need is recorded.
+root wrench), or, with no external force, by the policy a planner (:mod:`.planner`; the
+time-varying LQR of :mod:`.lqr_planner`) computed around the controller's
+residual-assisted run. It stops early when the body falls or the simulation diverges
+(:mod:`.falls`). Everything the metrics need is recorded.
 """
 
 from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import mujoco
 import numpy as np
@@ -22,35 +21,19 @@ import numpy as np
 from skel2mjcf.mjcf.scene import FLOOR_NAME
 from skel2mjcf.motion.clip import MotionClip
 from skel2mjcf.skeleton import JOINT_NAMES
-from skel2mjcf.tracking.balance import centre_of_mass
-from skel2mjcf.tracking.beam import BeamPlan, BeamSearch, BeamSettings
-from skel2mjcf.tracking.clearance import lifted_swing
 from skel2mjcf.tracking.consistency import PASSES, root_correction, root_filter
 from skel2mjcf.tracking.controller import CONTACT_HEIGHT, Gains, TrackingController
+from skel2mjcf.tracking.falls import diverged, fallen
 from skel2mjcf.tracking.layout import ModelLayout
-from skel2mjcf.tracking.lqr import LqrPolicy, LqrSettings, Nominal
-from skel2mjcf.tracking.mpc import (
-    PlannerSettings,
-    PredictiveSampler,
-    ServoProblem,
-    nominal_controls,
-)
-from skel2mjcf.tracking.placement import FootPlacement, PlacementGains
+from skel2mjcf.tracking.planner import Planner, TrackingProblem
 from skel2mjcf.tracking.reference import ReferenceMotion, reference_motion
-from skel2mjcf.tracking.servo import SERVO_OMEGA, ServoModel, servo_model
 
-#: A fall: pelvis or head height (MuJoCo z) below this fraction of its reference height.
-FALL_FRACTION = 0.5
-PELVIS = JOINT_NAMES.index("pelvis")
-HEAD = JOINT_NAMES.index("head")
 #: Every how many steps the reference's own residual is evaluated.
 REFERENCE_STRIDE = 5
 #: Floor contact ``solref`` (time constant s, damping ratio): stiffer than MuJoCo's default
 #: 0.02 s, whose contacts let a light toe box sink ~1 cm under the body weight at push-off.
 FLOOR_SOLREF = (0.005, 1.0)
 #: SKEL bodies of each foot (their floor contacts count for foot skating).
-#: A simulation whose generalized speed (m/s or rad/s) exceeds this has run away.
-RUNAWAY_SPEED = 200.0
 FOOT_BODIES = {side: tuple(JOINT_NAMES.index(f"{b}_{side}") for b in ("talus", "calcn", "toes"))
                for side in ("r", "l")}  # fmt: skip
 
@@ -69,11 +52,10 @@ class TrackingResult:
     horizontal speed (m/s) of the right/left foot's floor contacts (NaN without contact);
     ``ground_force`` (T, 2, 3) N the floor's force on the right/left foot (world frame);
     ``fall_step`` the step of the fall (or of the divergence, ``diverged``) or None;
-    ``planner`` the predictive sampler's or the beam search's or the LQR's settings (None:
-    the greedy controller); ``wall_time`` s; ``plan`` what the beam search chose (its
-    controls and states), else None; ``assisted`` the residual-assisted run the LQR
-    stabilized, else None; ``choice`` which of the LQR's regulators was kept and how long
-    each tried held, else None.
+    ``planner`` the planner that drove the motors (None: the greedy controller);
+    ``wall_time`` s; ``assisted`` the residual-assisted run the planner planned from, else
+    None; ``choice`` what the planner chose (the LQR: which regulator was kept and how long
+    each tried held), else None.
     """
 
     reference: ReferenceMotion
@@ -97,9 +79,8 @@ class TrackingResult:
     diverged: bool = False
     reference_residual: np.ndarray | None = None
     ground_force: np.ndarray | None = None
-    planner: PlannerSettings | BeamSettings | LqrSettings | None = None
+    planner: Planner | None = None
     raw_reference_residual: np.ndarray | None = None
-    plan: BeamPlan | None = None
     qvel: np.ndarray | None = None
     ctrl: np.ndarray | None = None
     assisted: TrackingResult | None = None
@@ -186,23 +167,6 @@ def foot_ground_forces(model: mujoco.MjModel, data: mujoco.MjData, floor: int) -
     return out
 
 
-def _fallen(body_pos: np.ndarray, reference_pos: np.ndarray) -> bool:
-    """Pelvis or head below FALL_FRACTION of the reference."""
-    heights = body_pos[[PELVIS, HEAD], 2]
-    return bool(np.any(heights < FALL_FRACTION * reference_pos[[PELVIS, HEAD], 2]))
-
-
-def _diverged(data: mujoco.MjData) -> bool:
-    """A non-finite or runaway state (a speed above :data:`RUNAWAY_SPEED`), or MuJoCo
-    having reset a bad acceleration."""
-    state = np.concatenate([data.qpos, data.qvel])
-    return bool(
-        not np.all(np.isfinite(state))
-        or np.max(np.abs(data.qvel)) > RUNAWAY_SPEED
-        or data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number
-    )
-
-
 def reference_residual(
     model: mujoco.MjModel, controller: TrackingController, stride: int = 1
 ) -> np.ndarray:
@@ -221,205 +185,19 @@ def reference_residual(
     return out
 
 
-def reference_torques(model: mujoco.MjModel, controller: TrackingController) -> np.ndarray:
-    """Motor torques (T, nu) N·m of ``controller`` (no residual) at each followed reference
-    state, within the motors' strength: the feed-forward of the planner's nominal plan."""
-    data = mujoco.MjData(model)
-    reference, layout = controller.reference, controller.layout
-    out = np.zeros((reference.n_steps, model.nu))
-    for i in range(reference.n_steps):
-        data.qpos[:] = reference.qpos[i]
-        data.qvel[:] = reference.qvel[i]
-        mujoco.mj_step1(model, data)
-        out[i] = controller(data, i).torque
-    lo, hi = layout.torque_limits.T
-    return np.clip(out, lo, hi)
-
-
-def _servo_problem(
-    built, model, layout, reference, controller, toe_contact, omega: float = SERVO_OMEGA
-) -> ServoProblem:
-    """The servo planning model of the scene (bandwidth ``omega`` rad/s) and what it tracks:
-    ``reference``, its centre of mass and the nominal controls along it
-    (:func:`~.mpc.nominal_controls` with the greedy ``controller``'s torques)."""
-    servo = servo_model(scene_spec(built, toe_contact), model, omega)
-    nominal = nominal_controls(servo, layout, reference, reference_torques(model, controller))
-    com = centre_of_mass(model, reference.qpos)
-    return ServoProblem(servo, reference, layout.body_ids, com, nominal)
-
-
-def _servo_torque(servo: ServoModel, data: mujoco.MjData) -> np.ndarray:
-    """The torques (nu,) N·m the servos ask for at ``data``'s controls (before their
-    strength limit)."""
-    return servo.kp * (data.ctrl - data.actuator_length) - servo.kd * data.actuator_velocity
-
-
-class GreedyLead:
-    """The greedy controller's own prediction as servo controls: it is run forward on the
-    motor model from a given state, and the servo controls that reproduce its states and
-    torques are returned (the lead of a planner's nominal plan)."""
-
-    def __init__(self, model: mujoco.MjModel, controller: TrackingController,
-                 layout: ModelLayout, servo: ServoModel) -> None:  # fmt: skip
-        self.model, self.controller, self.layout, self.servo = model, controller, layout, servo
-        self.shadow = mujoco.MjData(model)
-        self.hinges = model.jnt_qposadr[model.actuator_trnid[:, 0]]
-        self.limits = layout.torque_limits.T
-
-    def __call__(self, qpos: np.ndarray, qvel: np.ndarray, time: float, step: int,
-                 count: int) -> np.ndarray:  # fmt: skip
-        """Servo controls (count, nu) along the greedy controller's run from the state
-        ``qpos``, ``qvel`` at ``time`` s, reference step ``step``."""
-        shadow, servo, last = self.shadow, self.servo, self.controller.reference.n_steps - 1
-        shadow.qpos[:], shadow.qvel[:], shadow.time = qpos, qvel, time
-        out = np.zeros((count, self.model.nu))
-        for j in range(count):
-            mujoco.mj_step1(self.model, shadow)
-            command = self.controller(shadow, min(step + j, last))
-            torque = np.clip(command.torque, *self.limits)
-            velocity = shadow.qvel[self.layout.actuator_dofs]
-            out[j] = shadow.qpos[self.hinges] + (torque + servo.kd * velocity) / servo.kp
-            shadow.ctrl[:] = command.ctrl
-            mujoco.mj_step2(self.model, shadow)
-        return out
-
-
-class _Searched:
-    """Drives the servo plant with the controls the offline beam search (:mod:`.beam`)
-    found for the whole reference, led by the greedy controller's prediction from each
-    survivor (``settings.lead``); the plant has the solver's warm start off, as the
-    search's rollouts do, so the replay reproduces the searched states exactly."""
-
-    def __init__(self, built, model, layout, reference, controller, toe_contact, settings,
-                 progress: Callable[[float], None] | None = None):  # fmt: skip
-        problem = _servo_problem(built, model, layout, reference, controller, toe_contact,
-                                 settings.omega)  # fmt: skip
-        self.servo = problem.servo
-        self.servo.model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_WARMSTART
-        greedy = GreedyLead(model, controller, layout, self.servo)
-        nq, nv = model.nq, model.nv
-
-        def lead(state: np.ndarray, step: int, count: int) -> np.ndarray:
-            return greedy(state[1 : 1 + nq], state[1 + nq : 1 + nq + nv], state[0], step, count)
-
-        search = BeamSearch(problem, settings, lead if settings.lead else None)
-        self.plan: BeamPlan = search.search(progress)
-
-    def __call__(self, data: mujoco.MjData, step: int) -> np.ndarray:
-        """Sets the searched servo controls of step ``step``; returns the torques the servos
-        ask for (nu,) N·m."""
-        data.ctrl[:] = self.plan.controls[step]
-        return _servo_torque(self.servo, data)
-
-
-class _Planned:
-    """Drives the servo plant with the predictive sampler's plan (see :mod:`.mpc`). With
-    ``settings.lead`` the first ``lead`` steps of each nominal plan are the greedy
-    controller's own prediction: it is run forward on the motor model from the plant's
-    state, and the servo controls that reproduce its states and torques lead the plan."""
-
-    def __init__(self, built, model, layout, reference, controller, toe_contact, settings):
-        problem = _servo_problem(built, model, layout, reference, controller, toe_contact)
-        self.servo, nominal = problem.servo, problem.nominal
-        self.sampler = PredictiveSampler(problem, settings)
-        self.replan, self.lead = settings.replan_steps, settings.lead
-        self.plan = nominal[: self.replan]
-        self.greedy = GreedyLead(model, controller, layout, self.servo)
-
-    def __call__(self, data: mujoco.MjData, step: int) -> np.ndarray:
-        """Sets the servo controls for reference step ``step``; returns the torques the
-        servos ask for (nu,) N·m (before their strength limit)."""
-        if step % self.replan == 0:
-            lead = None
-            if self.lead:
-                lead = self.greedy(data.qpos, data.qvel, data.time, step, self.lead)
-            self.plan = self.sampler.plan(data, step, lead)
-        data.ctrl[:] = self.plan[step % self.replan]
-        return _servo_torque(self.servo, data)
-
-
-class _Stabilized:
-    """Drives the motors by the time-varying LQR (:mod:`.lqr`) around ``assisted``, the
-    greedy controller's residual-assisted run of the same clip; nothing but the motors acts
-    on the body. The settings' regulators are computed one at a time, in order (so that
-    at most two are held, whatever the clip's length), each tried in a closed loop of its
-    own from the run's first state; the first that holds the body up to the end is kept,
-    else the one that held it longest. ``choice`` says what each tried did."""
-
-    def __init__(self, model: mujoco.MjModel, layout: ModelLayout, assisted: TrackingResult,
-                 settings: LqrSettings,
-                 progress: Callable[[int], Callable[[int], None] | None] | None = None,
-                 said: Callable[[str], None] | None = None):  # fmt: skip
-        """``progress`` gives, for the regulator of each number (from 1), the step-count
-        callback of its linearization; ``said`` gets a line per regulator tried."""
-        nominal = Nominal.from_run(assisted.qpos, assisted.qvel, assisted.ctrl,
-                                   assisted.residual, layout)  # fmt: skip
-        self.layout, dt, tried = layout, model.opt.timestep, []
-        best = None
-        for index, weights in enumerate(settings.weights):
-            self.policy = LqrPolicy(model, layout, nominal, replace(settings, weights=(weights,)),
-                                    None if progress is None else progress(index + 1))  # fmt: skip
-            tried.append(self._trial(model, assisted.reference))
-            if said is not None:
-                said(f"regulator {index + 1}/{len(settings.weights)} "
-                     f"({', '.join(f'{k} {v:g}' for k, v in weights.report().items())}): "
-                     f"held {tried[-1][0] * dt:.2f}/{self.n_steps * dt:.2f} s, "
-                     f"{tried[-1][1]:.1f} mm")  # fmt: skip
-            if best is None or tried[-1][0] > tried[best[0]][0]:
-                best = (index, self.policy)
-            if tried[-1][0] == self.n_steps:
-                break
-        self.policy = best[1]
-        self.choice = {
-            "kept": best[0] + 1,
-            "tried": [{**w.report(), "held_s": round(held * dt, 4), "mean_joint_error_mm":
-                       round(error, 3)} for w, (held, error) in zip(settings.weights, tried,
-                                                                  strict=False)],
-        }  # fmt: skip
-
-    def _trial(self, model: mujoco.MjModel, reference: ReferenceMotion) -> tuple[int, float]:
-        """The steps the current regulator runs from the nominal's first state before the
-        body falls or the simulation diverges (:attr:`n_steps`: neither), and the mean joint
-        position error (mm) against ``reference`` over those steps."""
-        data = mujoco.MjData(model)
-        data.qpos[:], data.qvel[:] = self.policy.nominal.qpos[0], self.policy.nominal.qvel[0]
-        total = 0.0
-        for i in range(self.n_steps):
-            mujoco.mj_step1(model, data)
-            body = data.xpos[self.layout.body_ids]
-            if _diverged(data) or _fallen(body, reference.body_pos[i]):
-                return i, 1000.0 * total / max(i, 1)
-            total += float(np.linalg.norm(body - reference.body_pos[i], axis=1).mean())
-            self(data, i)
-            mujoco.mj_step2(model, data)
-        return self.n_steps, 1000.0 * total / max(self.n_steps, 1)
-
-    @property
-    def n_steps(self) -> int:
-        """Steps it has controls for (fewer than the reference's when the assisted run fell)."""
-        return self.policy.n_steps
-
-    def __call__(self, data: mujoco.MjData, step: int) -> np.ndarray:
-        """Sets the motor controls of step ``step``; returns the torques asked (nu,) N·m
-        (before the motors' range)."""
-        asked = self.policy(data, step)
-        data.ctrl[:] = np.clip(asked, *self.layout.ctrl_range.T)
-        return asked * self.layout.gear
-
-
 def _seconds_progress(
-    progress: Callable[[str], None] | None, what: str, dt: float, total: int, start: float
-) -> Callable[[int], None] | None:
-    """A step-count callback that prints ``what`` through ``progress`` once per simulated
-    second (steps of ``dt`` s, ``total`` steps in all)."""
+    progress: Callable[[str], None] | None, source: str, dt: float, start: float
+) -> Callable[[str, int, int], None] | None:
+    """A ``(what, done, total)`` step-count callback that prints ``what`` through
+    ``progress`` once per simulated second (steps of ``dt`` s)."""
     if progress is None:
         return None
-    shown = [0.0]
+    shown: dict[str, float] = {}
 
-    def report(done: int) -> None:
-        if done * dt >= shown[0] + 1.0 or done == total:
-            shown[0] = float(int(done * dt))
-            progress(f"{what} {done * dt:.1f}/{total * dt:.1f} s, "
+    def report(what: str, done: int, total: int) -> None:
+        if done * dt >= shown.get(what, 0.0) + 1.0 or done == total:
+            shown[what] = float(int(done * dt))
+            progress(f"{source}: {what} {done * dt:.1f}/{total * dt:.1f} s, "
                      f"{time.perf_counter() - start:.0f} s wall")  # fmt: skip
 
     return report
@@ -435,9 +213,8 @@ def track(
     toe_contact: bool = True,
     root_smoothing: float = 0.0,
     balance: bool | None = None,
-    planner: PlannerSettings | BeamSettings | LqrSettings | None = None,
+    planner: Planner | None = None,
     consistent: bool = False,
-    placement: PlacementGains | None = None,
     progress: Callable[[str], None] | None = None,
 ) -> TrackingResult:
     """Track ``clip`` with ``built`` (a :class:`skel2mjcf.mjcf.BuiltModel`, free root, motor
@@ -446,24 +223,19 @@ def track(
     touch the floor (see :func:`scene_model`); ``root_smoothing`` (s) low-passes the
     followed root translation and ``balance`` (default: on without residual) shifts it
     sideways over the planted feet (see
-    :func:`~skel2mjcf.tracking.reference.reference_motion`). ``planner`` replaces the greedy
-    inverse-dynamics controller by predictive sampling over servo rollouts (:mod:`.mpc`; no
-    residual) or, given :class:`~.beam.BeamSettings`, by the controls an offline beam search
-    over servo rollouts found for the whole clip (:mod:`.beam`; no residual), which is then
-    replayed, or, given :class:`~.lqr.LqrSettings`, by the time-varying LQR (:mod:`.lqr`; no
-    residual) around this function's own residual-assisted run of the clip (``residual=True,
-    consistent=True``; the run stops where that one fell). ``consistent`` first filters and
-    changes the followed root path so that the reference's own residual falls
-    (:mod:`.consistency`). ``placement`` adds the greedy controller's online balance
-    feedback by foot placement (:mod:`.placement`). ``progress`` gets one line per simulated
-    second.
+    :func:`~skel2mjcf.tracking.reference.reference_motion`). ``planner``
+    (:class:`~.planner.Planner`, e.g. :class:`~.lqr_planner.LqrPlanner`; no residual)
+    replaces the greedy controller by the policy it plans around this function's own
+    residual-assisted run of the clip (``residual=True, consistent=True``; the run stops
+    where that one fell). ``consistent`` first filters and changes the followed root path so
+    that the reference's own residual falls (:mod:`.consistency`). ``progress`` gets one
+    line per simulated second.
 
     A run stops at a fall, or when the simulation diverges (non-finite or runaway state,
-    :func:`_diverged`): ``diverged`` is then set and its metrics are not to be used."""
+    :func:`~.falls.diverged`): ``diverged`` is then set and its metrics are not to be
+    used."""
     if planner is not None and residual:
         raise ValueError("the planner tracks without residual: pass residual=False")
-    if planner is not None and placement is not None:
-        raise ValueError("foot placement feeds the greedy controller: pass planner=None")
     start = time.perf_counter()
     model, floor = scene_model(built, toe_contact)
     layout = ModelLayout.from_model(model, built.mapping)
@@ -472,7 +244,7 @@ def track(
             raise ValueError(f"duration must be positive, got {duration}")
         clip = clip.slice(0, int(np.floor(duration * clip.fps + 1e-9)) + 1)
     assisted = None
-    if isinstance(planner, LqrSettings):
+    if planner is not None:
         assisted = track(clip, built, residual=True, gains=gains, toe_contact=toe_contact,
                          root_smoothing=root_smoothing, balance=balance, consistent=True,
                          progress=None if progress is None
@@ -513,36 +285,12 @@ def track(
                                           reference.n_steps)  # fmt: skip
         reference, controller, clip_residual = follow(offset)
         reduced(done + 2)
-    planned = None
-    plant = model
-    feedback = None if placement is None else FootPlacement(model, built.mapping, reference,
-                                                             placement)  # fmt: skip
-    if isinstance(planner, BeamSettings):
-        reference = lifted_swing(reference, model, built.mapping, planner.clearance)
-        controller = TrackingController(model, layout, reference, floor, gains, residual)
-        total = (reference.n_steps - 1) * reference.dt
-
-        def searched(seconds: float) -> None:
-            if progress is not None:
-                progress(f"{clip.source}: searched {seconds:.1f}/{total:.1f} s, "
-                         f"{time.perf_counter() - start:.0f} s wall")  # fmt: skip
-
-        planned = _Searched(built, model, layout, reference, controller, toe_contact, planner,
-                            searched)  # fmt: skip
-        plant = planned.servo.model
-    elif assisted is not None:
-
-        def linearized(number: int) -> Callable[[int], None] | None:
-            return _seconds_progress(progress, f"{clip.source}: regulator {number}: linearized",
-                                     reference.dt, assisted.n_steps - 1, start)  # fmt: skip
-
-        planned = _Stabilized(model, layout, assisted, planner, linearized,
-                              None if progress is None
-                              else lambda line: progress(f"{clip.source}: {line}"))  # fmt: skip
-    elif planner is not None:
-        planned = _Planned(built, model, layout, reference, controller, toe_contact, planner)
-        plant = planned.servo.model
-    data = mujoco.MjData(plant)
+    policy = None
+    if planner is not None:
+        steps_done = _seconds_progress(progress, clip.source, reference.dt, start)
+        said = None if progress is None else lambda line: progress(f"{clip.source}: {line}")
+        policy = planner.plan(TrackingProblem(model, layout, assisted, steps_done, said))
+    data = mujoco.MjData(model)
     data.qpos[:] = reference.qpos[0]
     data.qvel[:] = reference.qvel[0]
     n = reference.n_steps
@@ -553,62 +301,77 @@ def track(
             "ctrl": np.zeros((n, model.nu))}  # fmt: skip
     qpos = np.zeros((n, model.nq))
     fall_step = None
-    diverged = False
+    is_diverged = False
     steps = n
     per_second = round(1.0 / reference.dt)
     for i in range(n):
-        mujoco.mj_step1(plant, data)
-        if _diverged(data):
-            diverged, fall_step, steps = True, max(i - 1, 0), max(i, 1)
+        mujoco.mj_step1(model, data)
+        if diverged(data):
+            is_diverged, fall_step, steps = True, max(i - 1, 0), max(i, 1)
             break
         body_pos[i] = data.xpos[layout.body_ids]
         qpos[i] = data.qpos
         rows["qvel"][i] = data.qvel
-        rows["slip"][i] = foot_slip_speeds(plant, data, floor)
+        rows["slip"][i] = foot_slip_speeds(model, data, floor)
         if progress is not None and i and i % per_second == 0:
             error = 1000 * np.linalg.norm(body_pos[i] - reference.body_pos[i], axis=1).mean()
             wall = time.perf_counter() - start
             progress(f"{clip.source}: {i * reference.dt:.1f}/{(n - 1) * reference.dt:.1f} s, "
                      f"joint error {error:.0f} mm, {wall:.0f} s wall")  # fmt: skip
-        if _fallen(body_pos[i], reference.body_pos[i]):
+        if fallen(body_pos[i], reference.body_pos[i]):
             fall_step, steps = i, i + 1
             break
         if i == n - 1:
             break
-        if isinstance(planned, _Stabilized) and i >= planned.n_steps:
-            fall_step, steps = i, i + 1  # the assisted run it stabilizes fell here
+        if policy is not None and i >= policy.n_steps:
+            fall_step, steps = i, i + 1  # the assisted run it planned from fell here
             break
-        if planned is not None:
-            rows["torque"][i] = planned(data, i)
+        if policy is not None:
+            rows["torque"][i] = policy(data, i)
         else:
-            command = controller(data, i, None if feedback is None else feedback(data, i))
+            command = controller(data, i)
             data.ctrl[:] = command.ctrl
             data.qfrc_applied[layout.root_dofs] = command.residual if residual else 0.0
             rows["residual"][i] = command.residual
             rows["torque"][i] = command.torque
             rows["contact"][i] = command.contact_force
         rows["ctrl"][i] = data.ctrl
-        mujoco.mj_step2(plant, data)
-        rows["grf"][i] = foot_ground_forces(plant, data, floor)
+        mujoco.mj_step2(model, data)
+        rows["grf"][i] = foot_ground_forces(model, data, floor)
     # the last recorded state has no command of its own: repeat the previous one
     if steps > 1:
         for key in ("residual", "torque", "contact", "grf", "ctrl"):
             rows[key][steps - 1] = rows[key][steps - 2]
-    if isinstance(planned, _Planned):
-        planned.sampler.close()
-    if planned is not None:
+    if policy is not None:
         rows["contact"] = rows["grf"].sum(axis=1)
     torque = rows["torque"][:steps]
     low, high = layout.torque_limits.T
-    saturated = (torque < low) | (torque > high)
-    names = tuple(model.actuator(a).name for a in range(model.nu))
     return TrackingResult(
-        reference, body_pos[:steps], qpos[:steps], rows["residual"][:steps], torque, saturated,
-        rows["slip"][:steps], rows["contact"][:steps], residual, fall_step, layout.mass,
-        float(np.linalg.norm(model.opt.gravity)), names, layout.torque_limits,
-        time.perf_counter() - start, controller.gains, clip.fps, clip.source, diverged,
-        clip_residual, rows["grf"][:steps], planner, raw_residual,
-        planned.plan if isinstance(planned, _Searched) else None, rows["qvel"][:steps],
-        rows["ctrl"][:steps], assisted,
-        planned.choice if isinstance(planned, _Stabilized) else None,
-    )  # fmt: skip
+        reference=reference,
+        body_pos=body_pos[:steps],
+        qpos=qpos[:steps],
+        residual=rows["residual"][:steps],
+        torque=torque,
+        saturated=(torque < low) | (torque > high),
+        foot_slip=rows["slip"][:steps],
+        contact_force=rows["contact"][:steps],
+        residual_mode=residual,
+        fall_step=fall_step,
+        mass=layout.mass,
+        gravity=float(np.linalg.norm(model.opt.gravity)),
+        actuator_names=tuple(model.actuator(a).name for a in range(model.nu)),
+        torque_limits=layout.torque_limits,
+        wall_time=time.perf_counter() - start,
+        gains=controller.gains,
+        clip_fps=clip.fps,
+        source=clip.source,
+        diverged=is_diverged,
+        reference_residual=clip_residual,
+        ground_force=rows["grf"][:steps],
+        planner=planner,
+        raw_reference_residual=raw_residual,
+        qvel=rows["qvel"][:steps],
+        ctrl=rows["ctrl"][:steps],
+        assisted=assisted,
+        choice=None if policy is None else policy.choice,
+    )

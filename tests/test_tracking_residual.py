@@ -1,9 +1,7 @@
-"""Tracking without external force: the predictive sampler, ground forces, the residual's
-bounds, residual reduction of the reference, diverged runs and the many-clip summary."""
+"""Ground forces, the residual's bounds, residual reduction of the reference, diverged runs
+and the many-clip summary."""
 
 from __future__ import annotations
-
-import functools
 
 import numpy as np
 import pytest
@@ -14,45 +12,7 @@ from skel2mjcf.tracking import track, tracking_report
 from skel2mjcf.tracking.consistency import OFFSET_COST, root_correction
 from skel2mjcf.tracking.controller import RESIDUAL_FORCE_CAP, capped_residual
 from skel2mjcf.tracking.metrics import MEASURED_KEYS
-from skel2mjcf.tracking.mpc import PlannerSettings
 from skel2mjcf.tracking.summary import summary_rows, summary_table
-
-SLICE = 0.4  # s of the walk tracked by the planner tests
-
-
-@functools.cache
-def _planned(noise: float) -> dict:
-    settings = PlannerSettings(samples=16, noise=noise)
-    return tracking_report(track(walk(), walk_body(), residual=False, duration=SLICE,
-                                 planner=settings))  # fmt: skip
-
-
-def test_sampling_beats_its_own_nominal_plan() -> None:
-    """The planner's 16 rollouts against the nominal plan alone (noise 0: the servos aim at
-    the reference with the inverse-dynamics feed-forward, no lookahead). The root has no
-    actuator, so the nominal plan drifts off the walk (measured over 0.4 s: root error up
-    to 69 mm, joints 46 mm mean); sampling holds the root (measured 30 mm at most, joints
-    39 mm mean)."""
-    nominal, planned = _planned(0.0), _planned(PlannerSettings.noise)
-    assert not planned["fell"] and not planned["diverged"]
-    assert planned["root_position_error_mm"]["max"] < 0.6 * nominal["root_position_error_mm"]["max"]
-    assert planned["mean_joint_error_mm"] < 0.95 * nominal["mean_joint_error_mm"]
-    assert planned["residual_force_mean_pct_bw"] == 0.0  # no external force
-
-
-def test_greedy_lead_reproduces_the_greedy_controller() -> None:
-    """A nominal plan led by the greedy controller's own prediction (``lead``, no noise)
-    tracks about as the greedy controller does, and better than the reference-led
-    nominal plan (measured over 0.25 s: 23.6 mm, greedy 22.1 mm, reference-led 28.8 mm)."""
-
-    def error(**settings) -> float:
-        planner = PlannerSettings(samples=2, noise=0.0, **settings) if settings else None
-        return tracking_report(track(walk(), walk_body(), residual=False, duration=0.25,
-                                     planner=planner))["mean_joint_error_mm"]  # fmt: skip
-
-    greedy, led, plain = error(), error(lead=30), error(lead=0)
-    assert led < 1.2 * greedy
-    assert led < 0.9 * plain
 
 
 def test_standing_ground_forces_carry_the_body_weight() -> None:
@@ -140,12 +100,3 @@ def test_summary_of_many_runs() -> None:
     assert rows["residual"]["real_time_factor"] == pytest.approx(2.0)
     table = summary_table(reports)
     assert "33%" in table and "40.0" in table and "2.00x" in table
-
-
-def test_planner_settings_refuse_nonsense() -> None:
-    with pytest.raises(ValueError, match="samples"):
-        PlannerSettings(samples=1)
-    with pytest.raises(ValueError, match="horizon"):
-        PlannerSettings(horizon=0.0)
-    with pytest.raises(ValueError, match="residual"):
-        track(walk(), walk_body(), residual=True, planner=PlannerSettings())
