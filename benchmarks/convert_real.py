@@ -35,10 +35,10 @@ from skel2mjcf.convert.opensim_fit import LONG_BONES, Mapping
 from skel2mjcf.convert.opensim_model import OpenSimModel
 from skel2mjcf.convert.pipeline import ConversionOptions, convert_motion
 from skel2mjcf.convert.postprocess import foot_heights, step_lows, treadmill_guess
-from skel2mjcf.model_source import load_model
 from skel2mjcf.motion.opensim_table import read_table, rotations_in_degrees
-from skel2mjcf.reference import SkelReference
-from skel2mjcf.skeleton import DOF_NAMES, DOF_RANGES, JOINT_NAMES
+from skel2mjcf.skel.forward import SkelReference
+from skel2mjcf.skel.skeleton import DOF_NAMES, DOF_RANGES, JOINT_NAMES
+from skel2mjcf.skel.source import load_model
 
 SEGMENTS = ("thigh", "shank", "upper_arm", "forearm")
 

@@ -2,7 +2,7 @@
 
 1. Models per minute for ``--executor local`` and ``--executor ray`` with the same number of
    workers (``--jobs``, default 2): ``--batch`` β rows (default 8) built and written without
-   the match report, through :func:`skel2mjcf.batch.run_batch` as the command runs them.
+   the match report, through :func:`skel2mjcf.cli.batch.run_batch` as the command runs them.
    The local pool's time includes starting its worker processes; Ray's start-up
    (``ray.init`` of a local instance, which also starts its first workers) is given
    separately, and the rate is given without and with it.
@@ -24,8 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
-from skel2mjcf import generate
-from skel2mjcf.batch import run_batch
+from skel2mjcf.cli import generate
+from skel2mjcf.cli.batch import run_batch
 
 
 def nothing(item: int) -> int:

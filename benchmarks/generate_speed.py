@@ -27,12 +27,12 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from skel2mjcf import generate
-from skel2mjcf.mjcf import build
-from skel2mjcf.model_source import load_model
-from skel2mjcf.physics_check import falling_drift_check, scene_model
-from skel2mjcf.report import match_report
-from skel2mjcf.write import write_model_folder
+from skel2mjcf.checks.match_report import match_report
+from skel2mjcf.checks.physics import falling_drift_check, scene_model
+from skel2mjcf.cli import generate
+from skel2mjcf.io.model_folder import write_model_folder
+from skel2mjcf.mjcf import build_from_model
+from skel2mjcf.skel.source import load_model
 
 CMU_UPRIGHT_POS = (0.0, 0.0, 1.143)  # dm_control cmu_humanoid.py _UPRIGHT_POS_V2020
 CMU_UPRIGHT_QUAT = (0.859, 1.0, 1.0, 0.859)  # _UPRIGHT_QUAT
@@ -110,10 +110,10 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
 
         def plain() -> None:
-            write_model_folder(build(betas, model=model), tmp, "plain", force=True)
+            write_model_folder(build_from_model(betas, model=model), tmp, "plain", force=True)
 
         def checked() -> None:
-            built = build(betas, model=model)
+            built = build_from_model(betas, model=model)
             report = match_report(built)
             drift = falling_drift_check(built)
             write_model_folder(
@@ -157,7 +157,7 @@ def main() -> None:
                 (f"{args.batch} β, --jobs {args.jobs}, {label} (s/model)", total / args.batch)
             )
 
-    ours = scene_model(build(betas, model=model).spec)
+    ours = scene_model(build_from_model(betas, model=model).spec)
     cmu, cmu_own_floor = cmu_humanoid_scene(), cmu_humanoid_scene(same_floor=False)
     best = {"ours": 0.0, "cmu": 0.0, "cmu_own": 0.0}
     for _ in range(args.repeats):  # interleaved, so that both see the same machine load

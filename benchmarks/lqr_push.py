@@ -21,11 +21,11 @@ import argparse
 import mujoco
 import numpy as np
 
-from skel2mjcf.bundled import demo_walk_path
-from skel2mjcf.mjcf import build
-from skel2mjcf.model_source import load_model
+from skel2mjcf.io.bundled import demo_walk_path
+from skel2mjcf.mjcf import build_from_model
 from skel2mjcf.motion import read_motion
-from skel2mjcf.skeleton import JOINT_NAMES
+from skel2mjcf.skel.skeleton import JOINT_NAMES
+from skel2mjcf.skel.source import load_model
 from skel2mjcf.tracking import track
 from skel2mjcf.tracking.falls import PELVIS, fallen
 from skel2mjcf.tracking.layout import ModelLayout
@@ -67,7 +67,7 @@ def main() -> None:
     parser.add_argument("--push-duration", type=float, default=0.1)
     args = parser.parse_args()
     clip = read_motion(args.clip)
-    built = build(clip.subject_betas, model=load_model(None, clip.gender or "male"),
+    built = build_from_model(clip.subject_betas, model=load_model(None, clip.gender or "male"),
                   skin=False, bones=False)  # fmt: skip
     model, _ = scene_model(built)
     layout = ModelLayout.from_model(model, built.mapping)

@@ -35,12 +35,12 @@ ROOT = Path(__file__).resolve().parents[1]
 #: module -> the fast tests that check it: none builds a full model (a build per mutant would
 #: take hours on two cores), so code that only runs while building is checked elsewhere.
 MODULES: dict[str, tuple[str, ...]] = {
-    "skel2mjcf/reference.py": (
+    "skel2mjcf/skel/forward.py": (
         "tests/test_reference.py",
         "tests/test_reference_by_hand.py",
         "tests/test_reference_body_models.py",
     ),
-    "skel2mjcf/mapping.py": (
+    "skel2mjcf/mjcf/mapping.py": (
         "tests/test_mapping_roundtrip.py::test_non_unit_axes_scale_the_hinge_angle",
         "tests/test_mapping_roundtrip.py::test_pelvis_axes_far_from_orthonormal_are_refused",
         "tests/test_mapping_roundtrip.py::test_pelvis_angles_for_nearly_orthonormal_axes",

@@ -75,7 +75,7 @@ def _run(command: list[str]) -> None:
 
 
 def _skel2mjcf(*args: str) -> list[str]:
-    return [sys.executable, "-m", "skel2mjcf.cli", *args]
+    return [sys.executable, "-m", "skel2mjcf.cli.main", *args]
 
 
 def convert(root: Path, name: str, trial: Trial, clips: Path) -> None:

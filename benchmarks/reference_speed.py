@@ -30,10 +30,10 @@ from pathlib import Path
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from skel2mjcf.model import model_file_candidates, write_model_file
-from skel2mjcf.model_source import load_model
-from skel2mjcf.reference import SkelReference
-from skel2mjcf.skeleton import DOF_RANGES
+from skel2mjcf.skel.forward import SkelReference
+from skel2mjcf.skel.model import model_file_candidates, write_model_file
+from skel2mjcf.skel.skeleton import DOF_RANGES
+from skel2mjcf.skel.source import load_model
 
 SLOW_CELL_S = 2.0
 

@@ -27,10 +27,10 @@ import platform
 
 import mujoco
 
-from skel2mjcf.bundled import demo_walk_path
-from skel2mjcf.mjcf import build
-from skel2mjcf.model_source import load_model
+from skel2mjcf.io.bundled import demo_walk_path
+from skel2mjcf.mjcf import build_from_model
 from skel2mjcf.motion import read_motion
+from skel2mjcf.skel.source import load_model
 from skel2mjcf.tracking import LqrPlanner, track, tracking_report
 from skel2mjcf.tracking.lqr import LqrSettings
 
@@ -46,7 +46,7 @@ def main() -> None:
     args = parser.parse_args()
     modes = args.modes.split(",")
     clip = read_motion(args.clip)
-    built = build(clip.subject_betas, model=load_model(None, clip.gender or "male"),
+    built = build_from_model(clip.subject_betas, model=load_model(None, clip.gender or "male"),
                   skin=False, bones=False)  # fmt: skip
     print(f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, "
           f"MuJoCo {mujoco.__version__}; clip {clip.source}, {clip.duration:.2f} s")  # fmt: skip

@@ -38,7 +38,7 @@ def mass_split() -> str:
         mass_fraction_table,
         segment_inertias,
     )
-    from skel2mjcf.model_source import load_model
+    from skel2mjcf.skel.source import load_model
 
     tables = {}
     for gender in ("male", "female"):

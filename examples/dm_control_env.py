@@ -20,8 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
-from skel2mjcf.bundled import demo_walk_path
 from skel2mjcf.dm_control import TASK_NAMES, SkelWalker, make_environment
+from skel2mjcf.io.bundled import demo_walk_path
 from skel2mjcf.motion import read_motion
 
 BUNDLED_WALK = demo_walk_path()

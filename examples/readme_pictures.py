@@ -4,7 +4,7 @@ Run:  MUJOCO_GL=egl python examples/readme_pictures.py [--out examples/images/mo
 
 Rows: the synthetic stand-in at β = 0 (male) and a shorter, heavier female (β0 = -1, β1 = 2);
 columns: the preset poses of ``skel2mjcf render`` from the front and the side, skin
-translucent over the bones. Needs an offscreen OpenGL backend (see skel2mjcf.render).
+translucent over the bones. Needs an offscreen OpenGL backend (see skel2mjcf.viz.render).
 """
 
 from __future__ import annotations
@@ -14,8 +14,8 @@ import argparse
 import numpy as np
 
 from skel2mjcf import build
-from skel2mjcf.render import render_qpos, save_png, tile
-from skel2mjcf.render_command import PRESET_POSES, preset_pose
+from skel2mjcf.cli.render import PRESET_POSES, preset_pose
+from skel2mjcf.viz.render import render_qpos, save_png, tile
 
 BODIES = (("male", np.zeros(10)), ("female", np.array([-1.0, 2.0, 0, 0, 0, 0, 0, 0, 0, 0.0])))
 

@@ -14,7 +14,7 @@ import json
 from pathlib import Path
 
 from skel2mjcf import build
-from skel2mjcf.bundled import demo_walk_path
+from skel2mjcf.io.bundled import demo_walk_path
 from skel2mjcf.motion import read_motion
 from skel2mjcf.tracking import track, tracking_report
 
@@ -44,7 +44,7 @@ def main() -> None:
             f"{report['residual_force_max_pct_bw']:.0f}% max"
         )
     try:
-        from skel2mjcf.tracking.plot import plot_reports
+        from skel2mjcf.viz.tracking_plot import plot_reports
 
         print(f"wrote {plot_reports(reports, args.out / 'errors.png')}")
     except ImportError as exc:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from skel2mjcf.outputs import atomic_folder
+from skel2mjcf.io.outputs import atomic_folder
 
 
 def write_or_raise(item: tuple[str, bool]) -> str:

@@ -10,8 +10,8 @@ import functools
 
 import numpy as np
 
-from skel2mjcf.mjcf import BuiltModel, build
-from skel2mjcf.model_source import load_model
+from skel2mjcf.mjcf import BuiltModel, build_from_model
+from skel2mjcf.skel.source import load_model
 
 BETA_SET: dict[str, np.ndarray] = {
     "zero": np.zeros(10),
@@ -33,4 +33,4 @@ def built(gender: str, beta_key: str, root: str = "free", full: bool = False) ->
     """A model of the synthetic stand-in; ``full`` adds collision geoms, actuators and
     keyframes (they do not change the kinematics, so most tests leave them out)."""
     extra = {} if full else {"collision": None, "actuators": "none"}
-    return build(BETA_SET[beta_key], model=synthetic(gender), root=root, **extra)
+    return build_from_model(BETA_SET[beta_key], model=synthetic(gender), root=root, **extra)

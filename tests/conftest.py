@@ -24,9 +24,9 @@ sys.path.insert(0, str(Path(__file__).parent))
 
 from random_model import random_model_dict
 
-from skel2mjcf.model import SkelModel, model_from_dict
-from skel2mjcf.model_source import load_model
-from skel2mjcf.reference import SkelReference
+from skel2mjcf.skel.forward import SkelReference
+from skel2mjcf.skel.model import SkelModel, model_from_dict
+from skel2mjcf.skel.source import load_model
 
 #: Backend named by MUJOCO_GL -> the system library it loads.
 _GL_LIBRARIES = {"egl": "EGL", "osmesa": "OSMesa", "glfw": "glfw"}

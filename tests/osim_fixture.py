@@ -18,8 +18,8 @@ from pathlib import Path
 import numpy as np
 
 from skel2mjcf.convert.frames import OPENSIM_TO_SKEL
-from skel2mjcf.reference import SkelReference
-from skel2mjcf.skeleton import DOF_NAMES, JOINT_NAMES, PARENTS
+from skel2mjcf.skel.forward import SkelReference
+from skel2mjcf.skel.skeleton import DOF_NAMES, JOINT_NAMES, PARENTS
 
 #: (body, OpenSim coordinates, SKEL DOFs, coordinate sign) of each joint, parent first.
 JOINTS = (

@@ -10,8 +10,8 @@ import numpy as np
 import scipy.sparse
 from scipy.spatial.transform import Rotation
 
-from skel2mjcf.model import NUM_SKIN_VERTS
-from skel2mjcf.skeleton import DOF_NAMES, JOINT_NAMES, NUM_JOINTS, PARENTS
+from skel2mjcf.skel.model import NUM_SKIN_VERTS
+from skel2mjcf.skel.skeleton import DOF_NAMES, JOINT_NAMES, NUM_JOINTS, PARENTS
 
 
 def _sparse_rows(rng: np.random.Generator, rows: int, cols: int, per_row: int) -> np.ndarray:

@@ -4,7 +4,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from skel2mjcf.mjcf import build
+from skel2mjcf.mjcf import build_from_model
 from skel2mjcf.mjcf.actuators import (
     POSITION_ERROR_AT_PEAK,
     STRENGTH_TABLE,
@@ -12,7 +12,7 @@ from skel2mjcf.mjcf.actuators import (
     dof_strength,
     strength_rows,
 )
-from skel2mjcf.skeleton import DOF_NAMES
+from skel2mjcf.skel.skeleton import DOF_NAMES
 
 
 def test_every_dof_has_a_strength_and_a_source():
@@ -40,9 +40,9 @@ def test_strong_directions_push_the_body_up():
     """The stance directions (hip and knee extension, plantarflexion) move the SKEL
     coordinates down: in the reference, lowering each straightens the leg or lifts the
     heel, so the strong side of the table is the one that carries the body."""
-    from skel2mjcf.model_source import load_model
-    from skel2mjcf.reference import SkelReference
-    from skel2mjcf.skeleton import JOINT_NAMES
+    from skel2mjcf.skel.forward import SkelReference
+    from skel2mjcf.skel.skeleton import JOINT_NAMES
+    from skel2mjcf.skel.source import load_model
 
     reference = SkelReference(load_model(None, "male"))
     betas = np.zeros((1, 10))
@@ -67,7 +67,7 @@ def test_strong_directions_push_the_body_up():
 
 @pytest.fixture(scope="module")
 def motor_model(random_model):
-    return build(np.zeros(10), model=random_model, skin=False, bones=False).compile()
+    return build_from_model(np.zeros(10), model=random_model, skin=False, bones=False).compile()
 
 
 def test_motor_one_per_hinge_none_on_slides(motor_model):
@@ -89,7 +89,7 @@ def test_motor_one_per_hinge_none_on_slides(motor_model):
 
 
 def test_position_servo_and_none(random_model):
-    model = build(
+    model = build_from_model(
         np.zeros(10), model=random_model, skin=False, bones=False, actuators="position",
         root="fixed",
     ).compile()  # fmt: skip
@@ -104,7 +104,9 @@ def test_position_servo_and_none(random_model):
         np.testing.assert_allclose(
             model.actuator_ctrlrange[a], model.jnt_range[model.actuator_trnid[a, 0]]
         )
-    none = build(np.zeros(10), model=random_model, skin=False, bones=False, actuators="none")
+    none = build_from_model(
+        np.zeros(10), model=random_model, skin=False, bones=False, actuators="none"
+    )
     assert none.compile().nu == 0
 
 

@@ -18,9 +18,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from skel2mjcf.batch import ray_session_processes
-from skel2mjcf.bundled import demo_walk_path
-from skel2mjcf.outputs import MARKER, is_complete
+from skel2mjcf.cli.batch import ray_session_processes
+from skel2mjcf.io.bundled import demo_walk_path
+from skel2mjcf.io.outputs import MARKER, is_complete
 
 ROOT = Path(__file__).resolve().parents[1]
 WAIT_S = 240.0  # bound on every wait for the (shared, busy) machine
@@ -34,7 +34,7 @@ def _env() -> dict[str, str]:
 
 def _start(args: list[str], cwd: Path) -> subprocess.Popen:
     return subprocess.Popen(
-        [sys.executable, "-m", "skel2mjcf.cli", *args], cwd=cwd, env=_env(), text=True,
+        [sys.executable, "-m", "skel2mjcf.cli.main", *args], cwd=cwd, env=_env(), text=True,
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True,
     )  # fmt: skip
 
@@ -111,7 +111,7 @@ def test_sigterm_stops_generation_and_resume_finishes_it(tmp_path) -> None:
     stamps = {n: (out / n / MARKER).stat().st_mtime_ns for n in done}
 
     rerun = subprocess.run(
-        [sys.executable, "-m", "skel2mjcf.cli", "--betas", "b.npy", "--out", "out",
+        [sys.executable, "-m", "skel2mjcf.cli.main", "--betas", "b.npy", "--out", "out",
          "--no-report", "--jobs", "2", "--resume"],
         cwd=tmp_path, env=_env(), capture_output=True, text=True, timeout=WAIT_S,
     )  # fmt: skip

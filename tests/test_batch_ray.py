@@ -13,8 +13,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from skel2mjcf.bundled import demo_walk_path
-from skel2mjcf.cli import main
+from skel2mjcf.cli.main import main
+from skel2mjcf.io.bundled import demo_walk_path
 
 ray = pytest.importorskip("ray", reason="ray is not installed (pip install skel2mjcf[cluster])")
 

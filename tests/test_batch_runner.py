@@ -5,8 +5,8 @@ from __future__ import annotations
 import pytest
 from batch_work import blas_threads, write_or_raise
 
-from skel2mjcf.batch import exit_status, format_table, run_batch
-from skel2mjcf.outputs import is_complete
+from skel2mjcf.cli.batch import exit_status, format_table, run_batch
+from skel2mjcf.io.outputs import is_complete
 
 
 def _run(tmp_path, fail: set[str], **options):

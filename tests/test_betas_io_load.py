@@ -5,7 +5,7 @@ import pickle
 import numpy as np
 import pytest
 
-from skel2mjcf.betas_io import BetasError, BetasPaddingWarning, load_betas, validate_betas
+from skel2mjcf.io.betas import BetasError, BetasPaddingWarning, load_betas, validate_betas
 
 
 def test_npy_single_row(tmp_path):
@@ -161,7 +161,7 @@ def test_compressed_npz_and_wrong_shape(tmp_path):
 
 def test_cli_reports_a_text_npy_as_bad_input(tmp_path, capsys):
     """``skel2mjcf --betas text.npy``: exit 2 (bad input), one honest line, nothing written."""
-    from skel2mjcf.cli import main
+    from skel2mjcf.cli.main import main
 
     path = tmp_path / "b.npy"
     path.write_text("0 0 0 0 0 0 0 0 0 0\n")

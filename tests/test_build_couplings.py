@@ -8,7 +8,7 @@ import pytest
 from built_models import BETA_SET, built, synthetic
 from scipy.spatial.transform import Rotation
 
-from skel2mjcf.mapping import PoseMapping
+from skel2mjcf.checks.match_report import random_poses
 from skel2mjcf.mjcf.couplings import (
     FIT_MARGIN,
     add_couplings,
@@ -18,9 +18,9 @@ from skel2mjcf.mjcf.couplings import (
     slide_tendon_name,
 )
 from skel2mjcf.mjcf.kinematic_tree import add_kinematic_tree
-from skel2mjcf.reference import SkelReference, scapula_offset, spine_offset
-from skel2mjcf.report import random_poses
-from skel2mjcf.skeleton import (
+from skel2mjcf.mjcf.mapping import PoseMapping
+from skel2mjcf.skel.forward import SkelReference, scapula_offset, spine_offset
+from skel2mjcf.skel.skeleton import (
     DOF_NAMES,
     JOINT_DOFS,
     JOINT_NAMES,

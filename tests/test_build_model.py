@@ -9,10 +9,10 @@ from built_models import BETA_SET, built, synthetic
 from dm_control import mjcf
 
 import skel2mjcf
-from skel2mjcf.mjcf import build
+from skel2mjcf.mjcf import build_from_model
 from skel2mjcf.mjcf.kinematic_tree import SKEL_TO_MUJOCO, offset_body_name
-from skel2mjcf.reference import SkelReference
-from skel2mjcf.skeleton import (
+from skel2mjcf.skel.forward import SkelReference
+from skel2mjcf.skel.skeleton import (
     DOF_NAMES,
     DOF_RANGES,
     JOINT_DOFS,
@@ -93,13 +93,13 @@ def test_xml_is_exact_and_loads_in_mujoco_and_dm_control(gender: str) -> None:
 def test_bad_arguments() -> None:
     model = synthetic("male")
     with pytest.raises(ValueError, match="root"):
-        build(np.zeros(10), model=model, root="floating")
+        build_from_model(np.zeros(10), model=model, root="floating")
     with pytest.raises(ValueError, match="betas"):
-        build(np.zeros(3), model=model)
+        build_from_model(np.zeros(3), model=model)
     with pytest.raises(ValueError, match="NaN"):
-        build(np.full(10, np.nan), model=model)
+        build_from_model(np.full(10, np.nan), model=model)
     with pytest.raises(TypeError, match="build"):
-        build(np.zeros(10), model=model, colour="red")
+        build_from_model(np.zeros(10), model=model, colour="red")
     with pytest.raises(ValueError, match="gender"):
         skel2mjcf.build(np.zeros(10), gender="female", model=model)
 
@@ -121,7 +121,7 @@ def test_bone_split_keeps_every_face() -> None:
     """Rigid meshes for one-hot bone groups, the blended skin for the spine/rib cage groups
     (interpolated skel_weights); every skeleton vertex and face is used exactly once."""
     b = built("female", "zero")
-    split, model = b.bone_split, b.model
+    split, model = b.bone_split, b.skel_model
     owner = np.argmax(model.skel_weights_rigid, axis=1)
     interpolated = np.unique(owner[np.abs(model.skel_weights.max(axis=1) - 1.0) > 1e-9])
     assert len(interpolated) > 0

@@ -10,8 +10,8 @@ from pathlib import Path
 import pytest
 
 from skel2mjcf import __version__
-from skel2mjcf.cli import SUBCOMMANDS, main
-from skel2mjcf.model_source import load_model
+from skel2mjcf.cli.main import SUBCOMMANDS, main
+from skel2mjcf.skel.source import load_model
 
 
 def test_version_and_help(capsys) -> None:
@@ -42,8 +42,8 @@ def test_write_synthetic_files_load_back(tmp_path: Path, capsys) -> None:
 @pytest.mark.parametrize(
     "command",
     [
-        ["-m", "skel2mjcf.cli", "--help"],
-        *(["-m", "skel2mjcf.cli", name, "--help"] for name in SUBCOMMANDS),
+        ["-m", "skel2mjcf.cli.main", "--help"],
+        *(["-m", "skel2mjcf.cli.main", name, "--help"] for name in SUBCOMMANDS),
         ["-m", "skel2mjcf.synthetic.rebuild", "--help"],
         ["-m", "skel2mjcf.motion.gait", "--help"],
     ],

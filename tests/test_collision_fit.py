@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from skel2mjcf.mjcf import build
+from skel2mjcf.mjcf import build_from_model
 from skel2mjcf.mjcf.collision import (
     COLLISION_GROUP,
     FLOOR_ONLY,
@@ -16,7 +16,7 @@ from skel2mjcf.mjcf.collision import (
     fit_collision_geoms,
     fit_foot_box,
 )
-from skel2mjcf.skeleton import JOINT_NAMES, NUM_JOINTS, PARENTS
+from skel2mjcf.skel.skeleton import JOINT_NAMES, NUM_JOINTS, PARENTS
 
 
 def _quat_axis(quat, column):
@@ -105,7 +105,7 @@ def test_flat_body_gets_no_hull_and_a_warning_naming_it(spread):
 
 @pytest.fixture(scope="module")
 def floor_only(random_model):
-    return build(np.zeros(10), model=random_model, skin=False, bones=False).compile()
+    return build_from_model(np.zeros(10), model=random_model, skin=False, bones=False).compile()
 
 
 def test_floor_only_contact_bits(floor_only):
@@ -121,7 +121,9 @@ def test_floor_only_contact_bits(floor_only):
 
 
 def test_self_collision_excludes_parents_and_rest_contacts(random_model):
-    built = build(np.zeros(10), model=random_model, skin=False, bones=False, self_collision=True)
+    built = build_from_model(
+        np.zeros(10), model=random_model, skin=False, bones=False, self_collision=True
+    )
     model = built.compile()
     body_geoms = [g for g in range(model.ngeom) if model.geom_bodyid[g] > 0]
     assert all(

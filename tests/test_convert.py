@@ -5,16 +5,16 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from skel2mjcf.cli import main
+from skel2mjcf.cli.main import main
 from skel2mjcf.convert.fit import Targets, fit_poses
 from skel2mjcf.convert.frames import OPENSIM_TO_SKEL, to_skel
 from skel2mjcf.convert.pipeline import ConversionOptions, convert_motion
 from skel2mjcf.convert.postprocess import foot_heights, lowpass, step_lows
-from skel2mjcf.model_source import load_model
 from skel2mjcf.motion import MotionClip, write_mot
 from skel2mjcf.motion.opensim_table import read_table, rotations_in_degrees
-from skel2mjcf.reference import SkelReference
-from skel2mjcf.skeleton import DOF_RANGES
+from skel2mjcf.skel.forward import SkelReference
+from skel2mjcf.skel.skeleton import DOF_RANGES
+from skel2mjcf.skel.source import load_model
 
 
 def test_simm_header_repeated_columns_and_start_time(tmp_path) -> None:
@@ -149,8 +149,8 @@ def test_convert_cli_refuses_bad_options(tmp_path, capsys, extra, named) -> None
 
 
 def test_treadmill_is_detected_and_the_belt_added(reference) -> None:
-    from skel2mjcf.bundled import demo_walk_path
     from skel2mjcf.convert.postprocess import add_belt, treadmill_guess, walking_direction
+    from skel2mjcf.io.bundled import demo_walk_path
     from skel2mjcf.motion import read_motion
 
     walk = read_motion(demo_walk_path()).slice(0, 120)
@@ -175,7 +175,7 @@ def test_treadmill_is_detected_and_the_belt_added(reference) -> None:
 def test_track_reads_conversion_options(tmp_path) -> None:
     import argparse
 
-    from skel2mjcf.tracking import command
+    from skel2mjcf.cli import track as command
 
     parser = argparse.ArgumentParser()
     command.add_arguments(parser)
@@ -190,8 +190,8 @@ def test_track_reads_conversion_options(tmp_path) -> None:
 
 
 def test_floor_puts_a_lifted_walk_back_on_the_floor(reference) -> None:
-    from skel2mjcf.bundled import demo_walk_path
     from skel2mjcf.convert.postprocess import floor_offset
+    from skel2mjcf.io.bundled import demo_walk_path
     from skel2mjcf.motion import read_motion
 
     # The bundled walk's steps bottom out 0.22-0.23 cm above y = 0; its swinging feet dip
@@ -206,8 +206,8 @@ def test_floor_puts_a_lifted_walk_back_on_the_floor(reference) -> None:
 def test_floor_follows_a_drifting_walk_step_by_step(reference) -> None:
     """IK results drift: the same walk sinking 8 cm over the clip gets every step's lowest
     foot point back onto y = 0 within 1 mm."""
-    from skel2mjcf.bundled import demo_walk_path
     from skel2mjcf.convert.postprocess import floor_offset
+    from skel2mjcf.io.bundled import demo_walk_path
     from skel2mjcf.motion import read_motion
 
     walk = read_motion(demo_walk_path())
@@ -244,7 +244,7 @@ def test_floor_ignores_a_step_cut_before_the_foot_is_flat() -> None:
 
 def test_console_lists_are_cut_short() -> None:
     """A SIMM file's hundreds of marker columns are counted, not printed, on the console."""
-    from skel2mjcf.convert.command import LISTED_NAMES, _short_list
+    from skel2mjcf.cli.convert import LISTED_NAMES, _short_list
 
     names = [f"marker{i}_tx" for i in range(LISTED_NAMES + 12)]
     line = _short_list(names)
@@ -257,8 +257,8 @@ def test_console_lists_are_cut_short() -> None:
 def test_convert_console_says_what_it_applied(tmp_path, reference, capsys) -> None:
     """A treadmill-like clip: without --treadmill-speed the console guesses and suggests a
     speed; with one it says which belt speed it added, and neither guesses nor suggests."""
-    from skel2mjcf.bundled import demo_walk_path
     from skel2mjcf.convert.postprocess import walking_direction
+    from skel2mjcf.io.bundled import demo_walk_path
     from skel2mjcf.motion import read_motion, write_skel_motion
 
     walk = read_motion(demo_walk_path()).slice(0, 120)

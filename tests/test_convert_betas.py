@@ -8,8 +8,8 @@ import pytest
 from skel2mjcf.convert.betas_fit import fit_betas, model_stature, osim_lengths, skel_lengths
 from skel2mjcf.convert.betas_fit import stature as skel_stature
 from skel2mjcf.convert.opensim_fit import Mapping
-from skel2mjcf.model_source import load_model
-from skel2mjcf.reference import SkelReference
+from skel2mjcf.skel.forward import SkelReference
+from skel2mjcf.skel.source import load_model
 
 pytest.importorskip("opensim", reason="opensim is not installed (pip install skel2mjcf[opensim])")
 

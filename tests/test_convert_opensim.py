@@ -7,11 +7,11 @@ import json
 import numpy as np
 import pytest
 
-from skel2mjcf.cli import main
+from skel2mjcf.cli.main import main
 from skel2mjcf.convert.pipeline import ConversionOptions, convert_motion, load_clip_for_tracking
-from skel2mjcf.model_source import load_model
-from skel2mjcf.reference import SkelReference
-from skel2mjcf.skeleton import DOF_NAMES, DOF_RANGES
+from skel2mjcf.skel.forward import SkelReference
+from skel2mjcf.skel.skeleton import DOF_NAMES, DOF_RANGES
+from skel2mjcf.skel.source import load_model
 
 pytest.importorskip("opensim", reason="opensim is not installed (pip install skel2mjcf[opensim])")
 
@@ -173,7 +173,7 @@ def test_bsm_pelvis_translation_is_the_opensim_pelvis_origin(tmp_path, reference
     from skel2mjcf.convert.opensim_model import OpenSimModel
     from skel2mjcf.motion import MotionClip, read_mot, write_mot
     from skel2mjcf.motion.opensim_table import read_table
-    from skel2mjcf.skeleton import JOINT_NAMES
+    from skel2mjcf.skel.skeleton import JOINT_NAMES
 
     poses, trans = _walk(20)
     clip = MotionClip(poses, trans + [0.3, 0.9, -0.2], np.zeros(10), FPS, "male")

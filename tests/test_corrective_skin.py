@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 from built_models import built
 
-from skel2mjcf.corrective_skin import CorrectiveSkin
+from skel2mjcf.checks.match_report import random_poses
+from skel2mjcf.mjcf.corrective_skin import CorrectiveSkin
 from skel2mjcf.mjcf.kinematic_tree import SKEL_TO_MUJOCO
-from skel2mjcf.posed_meshes import PosedMeshes
-from skel2mjcf.reference import SkelReference
-from skel2mjcf.report import random_poses
+from skel2mjcf.mjcf.posed_meshes import PosedMeshes
+from skel2mjcf.skel.forward import SkelReference
 
 
 def test_viewer_loop_update_shows_skel_skin_with_correctives() -> None:
@@ -20,7 +20,7 @@ def test_viewer_loop_update_shows_skel_skin_with_correctives() -> None:
     data = mujoco.MjData(model)
     skin, meshes = CorrectiveSkin(b, model), PosedMeshes(b, model)
     poses, trans = random_poses(3, seed=4)
-    ref = SkelReference(b.model)
+    ref = SkelReference(b.skel_model)
     exact = ref.forward(poses, b.betas, trans, skeleton_mesh=False).skin_verts
     plain = ref.forward(poses, b.betas, trans, pose_correctives=False, skeleton_mesh=False)
     for row, qpos in enumerate(b.mapping.qpos_from_skel(poses, trans)):

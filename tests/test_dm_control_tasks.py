@@ -9,10 +9,10 @@ from dm_control import composer
 from dm_control.locomotion.arenas import corridors as corridor_arenas
 from dm_control.locomotion.tasks import corridors as corridor_tasks
 
-from skel2mjcf.bundled import demo_walk_path
 from skel2mjcf.dm_control import SkelWalker, Track, make_environment
+from skel2mjcf.io.bundled import demo_walk_path
 from skel2mjcf.motion import MotionClip, read_motion
-from skel2mjcf.skeleton import DOF_NAMES
+from skel2mjcf.skel.skeleton import DOF_NAMES
 
 BUNDLED_WALK = demo_walk_path()
 #: Observation shapes every task enables on the walker (43 hinges, 4 end effectors, ...).

@@ -10,10 +10,11 @@ from dm_control import composer, mjcf
 from dm_control.locomotion.arenas import floors
 from floor_gap import floor_gap
 
+import skel2mjcf
 from skel2mjcf.dm_control import SkelWalker, make_environment
 from skel2mjcf.dm_control.walker import TOUCH_BODIES
-from skel2mjcf.render import RenderUnavailable, check_gl_backend
-from skel2mjcf.skeleton import DOF_NAMES, DOF_RANGES, JOINT_NAMES
+from skel2mjcf.skel.skeleton import DOF_NAMES, DOF_RANGES, JOINT_NAMES
+from skel2mjcf.viz.render import RenderUnavailable, check_gl_backend
 
 
 @pytest.fixture(scope="module")
@@ -126,7 +127,7 @@ def test_sensors_and_camera(model) -> None:
 
 
 def test_walker_from_a_model_folder(model, tmp_path) -> None:
-    folder = model.write(tmp_path / "subject")
+    folder = skel2mjcf.write(model, tmp_path / "subject")
     walker, physics = _attached(folder=folder)
     reference = SkelWalker(built=model)
     assert walker.observable_dof_names == reference.observable_dof_names

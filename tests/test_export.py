@@ -11,13 +11,13 @@ import skel_by_hand
 import trimesh
 from random_model import random_model_dict
 
-from skel2mjcf.cli import main
-from skel2mjcf.export import frame_step
-from skel2mjcf.export_command import format_size
-from skel2mjcf.model import model_from_dict, write_model_file
+from skel2mjcf.cli.export import format_size
+from skel2mjcf.cli.main import main
+from skel2mjcf.io.motion_meshes import frame_step
 from skel2mjcf.motion import MotionClip, write_skel_motion
-from skel2mjcf.reference import SkelReference
-from skel2mjcf.skeleton import DOF_RANGES
+from skel2mjcf.skel.forward import SkelReference
+from skel2mjcf.skel.model import model_from_dict, write_model_file
+from skel2mjcf.skel.skeleton import DOF_RANGES
 
 N_FRAMES = 3
 

@@ -7,8 +7,9 @@ import numpy as np
 import pytest
 from random_model import random_model_dict
 
-from skel2mjcf import generate
-from skel2mjcf.model import MODEL_DIR_ENV, write_model_file
+from skel2mjcf.cli import generate
+from skel2mjcf.cli.status import EXIT_BAD_INPUT
+from skel2mjcf.skel.model import MODEL_DIR_ENV, write_model_file
 
 
 @pytest.fixture(scope="module")
@@ -99,7 +100,7 @@ def test_bad_options_exit_2_and_write_nothing(
 ):
     out = tmp_path / "out"
     rc = _run("--betas", betas_file, "--model-dir", model_dir, "--out", out, *extra)
-    assert rc == generate.EXIT_BAD_INPUT
+    assert rc == EXIT_BAD_INPUT
     assert message in capsys.readouterr().err
     assert not out.exists()
 

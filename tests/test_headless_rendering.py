@@ -15,8 +15,9 @@ from pathlib import Path
 
 import pytest
 
-from skel2mjcf import render
-from skel2mjcf.render import EXIT_NO_GL, RenderUnavailable, check_gl_backend
+from skel2mjcf.cli.status import EXIT_NO_GL
+from skel2mjcf.viz import render
+from skel2mjcf.viz.render import RenderUnavailable, check_gl_backend
 
 #: Makes both offscreen backends fail to import (each requires this variable unset or its own).
 NO_BACKEND = {"PYOPENGL_PLATFORM": "none"}
@@ -31,7 +32,7 @@ def _cli(args: list[str], **extra: str) -> subprocess.CompletedProcess:
     dropped = ("MUJOCO_GL", "DISPLAY", "WAYLAND_DISPLAY", "PYOPENGL_PLATFORM")
     env = {k: v for k, v in os.environ.items() if k not in dropped}
     env.update(extra, OPENBLAS_NUM_THREADS="1")
-    return subprocess.run([sys.executable, "-m", "skel2mjcf.cli", *args], env=env,
+    return subprocess.run([sys.executable, "-m", "skel2mjcf.cli.main", *args], env=env,
                           capture_output=True, text=True, timeout=300, check=False)  # fmt: skip
 
 

@@ -14,7 +14,7 @@ from skel2mjcf.mjcf.inertia import (
     segment_inertias,
     volume_cells,
 )
-from skel2mjcf.skeleton import NUM_JOINTS
+from skel2mjcf.skel.skeleton import NUM_JOINTS
 
 
 def test_cells_fill_a_sphere():
@@ -85,7 +85,7 @@ def test_nearest_segment_breaks_ties_at_a_shared_joint_along_the_segments():
 def test_mass_split_does_not_move_with_round_off(synthetic_male):
     """Joint centres moved by 1e-10 m (what another BLAS or NNLS build changes) leave every
     segment's share of the body mass unchanged."""
-    from skel2mjcf.reference import SkelReference
+    from skel2mjcf.skel.forward import SkelReference
 
     ref = SkelReference(synthetic_male)
     verts = ref.shaped_vertices(np.zeros((1, 10)))[0]

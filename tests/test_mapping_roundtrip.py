@@ -8,12 +8,12 @@ import pytest
 from built_models import built
 from scipy.spatial.transform import Rotation
 
-from skel2mjcf.mapping import PoseMapping
+from skel2mjcf.checks.match_report import random_poses
 from skel2mjcf.mjcf.couplings import CoupledSlide
 from skel2mjcf.mjcf.kinematic_tree import OFFSET_JOINTS, SKEL_TO_MUJOCO, add_kinematic_tree
-from skel2mjcf.reference import axis_angle_rotation
-from skel2mjcf.report import random_poses
-from skel2mjcf.skeleton import DOF_JOINT, JOINT_NAMES, NUM_DOFS
+from skel2mjcf.mjcf.mapping import PoseMapping
+from skel2mjcf.skel.forward import axis_angle_rotation
+from skel2mjcf.skel.skeleton import DOF_JOINT, JOINT_NAMES, NUM_DOFS
 from skel2mjcf.validation import InputError
 
 

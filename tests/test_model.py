@@ -11,14 +11,14 @@ import pytest
 import scipy.sparse
 from random_model import random_model_dict
 
-from skel2mjcf.model import (
+from skel2mjcf.skel.model import (
     MODEL_DIR_ENV,
     ModelFileError,
     model_from_dict,
     safe_load_pickle,
     write_model_file,
 )
-from skel2mjcf.model_source import load_model
+from skel2mjcf.skel.source import load_model
 
 
 @pytest.fixture(scope="module")
@@ -111,7 +111,7 @@ def test_malformed_files_get_clear_errors(raw: dict, changes: dict, message: str
 
 def test_other_joint_and_dof_names_load_with_a_warning(raw: dict) -> None:
     """The official code ignores these names, so a file that spells them differently loads."""
-    from skel2mjcf.model import ModelNamesWarning
+    from skel2mjcf.skel.model import ModelNamesWarning
 
     renamed = _corrupt(raw, joints_name=[f"j{i}" for i in range(24)])
     with pytest.warns(ModelNamesWarning, match="'joints_name' differs from SKEL's at 24"):

@@ -8,13 +8,13 @@ import functools
 import numpy as np
 import pytest
 
-from skel2mjcf.bundled import demo_walk_path
-from skel2mjcf.model_source import load_model
+from skel2mjcf.io.bundled import demo_walk_path
 from skel2mjcf.motion import read_skel_motion
 from skel2mjcf.motion.contact import contact_report, foot_vertices, skin_positions
 from skel2mjcf.motion.gait import ANKLE, KNEE, THIGH, WalkSettings, foot_points, generate_walk
-from skel2mjcf.reference import SkelReference
-from skel2mjcf.skeleton import DOF_NAMES, DOF_RANGES, JOINT_NAMES
+from skel2mjcf.skel.forward import SkelReference
+from skel2mjcf.skel.skeleton import DOF_NAMES, DOF_RANGES, JOINT_NAMES
+from skel2mjcf.skel.source import load_model
 
 BUNDLED = demo_walk_path()
 DOF = {name: k for k, name in enumerate(DOF_NAMES)}

@@ -9,7 +9,6 @@ import warnings
 import numpy as np
 import pytest
 
-from skel2mjcf.model_source import load_model
 from skel2mjcf.motion import (
     MotionClip,
     MotionFileError,
@@ -21,9 +20,11 @@ from skel2mjcf.motion import (
     write_skel_motion,
 )
 from skel2mjcf.motion.opensim_mot import bsm_ground
+from skel2mjcf.motion.resample import resample
 from skel2mjcf.motion.world import Z_UP_TO_Y_UP, rotate_world
-from skel2mjcf.reference import SkelReference
-from skel2mjcf.skeleton import DOF_NAMES, DOF_RANGES
+from skel2mjcf.skel.forward import SkelReference
+from skel2mjcf.skel.skeleton import DOF_NAMES, DOF_RANGES
+from skel2mjcf.skel.source import load_model
 
 
 def _clip(
@@ -259,7 +260,7 @@ def test_resample_linear_and_pelvis_wrap() -> None:
     poses[:, 6] = 0.5 * t
     trans = np.column_stack([t, 2 * t, np.zeros(n)])
     clip = MotionClip(poses, trans, np.zeros(10), fps)
-    fine = clip.resampled(40.0)
+    fine = resample(clip, 40.0)
     assert fine.fps == 40.0 and fine.n_frames == 41
     tf = fine.times
     assert np.allclose(fine.trans[:, 1], 2 * tf, atol=1e-12)
@@ -268,7 +269,7 @@ def test_resample_linear_and_pelvis_wrap() -> None:
         np.exp(1j * (fine.poses[:, 2] - (np.deg2rad(170.0) + np.deg2rad(40.0) * tf)))
     )
     assert np.max(np.abs(wrapped_error)) < 1e-9  # through 180°, not back through 0
-    coarse = fine.resampled(10.0)
+    coarse = resample(fine, 10.0)
     assert coarse.n_frames == n
     assert np.allclose(np.angle(np.exp(1j * (coarse.poses[:, 2] - poses[:, 2]))), 0, atol=1e-9)
 

@@ -9,19 +9,19 @@ import mujoco
 import numpy as np
 import pytest
 
-from skel2mjcf.bundled import demo_walk_path
-from skel2mjcf.mjcf import build
+from skel2mjcf.io.bundled import demo_walk_path
+from skel2mjcf.mjcf import build_from_model
 from skel2mjcf.mjcf.kinematic_tree import FREE_JOINT_NAME, SKEL_TO_MUJOCO
 from skel2mjcf.motion import read_motion
 from skel2mjcf.motion.clip import MotionClip
 from skel2mjcf.motion.replay import body_positions, load_trajectory, replay, save_trajectory
-from skel2mjcf.reference import SkelReference
-from skel2mjcf.skeleton import DOF_NAMES, DOF_RANGES, JOINT_NAMES
+from skel2mjcf.skel.forward import SkelReference
+from skel2mjcf.skel.skeleton import DOF_NAMES, DOF_RANGES, JOINT_NAMES
 
 
 @functools.cache
 def _built(model):
-    built = build(
+    built = build_from_model(
         np.zeros(10), model=model, skin=False, bones=False, collision=None, keyframes=False
     )
     return built, built.compile()

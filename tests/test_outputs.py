@@ -7,7 +7,7 @@ import stat
 
 import pytest
 
-from skel2mjcf.outputs import (
+from skel2mjcf.io.outputs import (
     MARKER,
     FolderExistsError,
     atomic_folder,

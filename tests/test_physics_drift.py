@@ -6,16 +6,16 @@ import mujoco
 import numpy as np
 import pytest
 
-from skel2mjcf.mjcf import build
+from skel2mjcf.checks.physics import DRIFT_TARGET, falling_drift_check
+from skel2mjcf.mjcf import build_from_model
 from skel2mjcf.mjcf.collision import FOOT_BOX_JOINTS
 from skel2mjcf.mjcf.scene import geom_lowest_z
-from skel2mjcf.physics_check import DRIFT_TARGET, falling_drift_check
-from skel2mjcf.skeleton import JOINT_NAMES
+from skel2mjcf.skel.skeleton import JOINT_NAMES
 
 
 @pytest.fixture(scope="module")
 def synthetic_built(synthetic_male):
-    return build(np.zeros(10), model=synthetic_male)
+    return build_from_model(np.zeros(10), model=synthetic_male)
 
 
 def test_synthetic_body_falls_without_drift(synthetic_built):

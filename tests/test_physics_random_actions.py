@@ -40,10 +40,10 @@ def test_written_scene_steps_noisy_controls_without_warnings(gender, beta_key, o
     with finite state and no MuJoCo warning of any kind."""
     from built_models import BETA_SET, synthetic
 
-    from skel2mjcf.mjcf import build
-    from skel2mjcf.write import write_model_folder
+    from skel2mjcf.io.model_folder import write_model_folder
+    from skel2mjcf.mjcf import build_from_model
 
-    body = build(BETA_SET[beta_key], model=synthetic(gender), **options)
+    body = build_from_model(BETA_SET[beta_key], model=synthetic(gender), **options)
     folder = write_model_folder(body, tmp_path, "subject")
     model = mujoco.MjModel.from_xml_path(str(folder / "scene.xml"))
     data = mujoco.MjData(model)

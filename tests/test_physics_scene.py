@@ -8,13 +8,13 @@ import numpy as np
 import pytest
 from floor_gap import floor_gap
 
-from skel2mjcf.mjcf import build
+from skel2mjcf.mjcf import build_from_model
 from skel2mjcf.mjcf.scene import TIMESTEP, scene_xml
 
 
 @pytest.fixture(scope="module")
 def free_model(random_model):
-    return build(np.zeros(10), model=random_model, skin=False, bones=False).compile()
+    return build_from_model(np.zeros(10), model=random_model, skin=False, bones=False).compile()
 
 
 def _gap(built, qpos: np.ndarray) -> float:
@@ -32,12 +32,14 @@ def test_options(free_model, random_model):
     assert free_model.opt.timestep == TIMESTEP
     # motors only: no velocity-dependent force, semi-implicit Euler is exact and cheaper
     assert free_model.opt.integrator == mujoco.mjtIntegrator.mjINT_EULER
-    servo = build(np.zeros(10), model=random_model, skin=False, bones=False, actuators="position")
+    servo = build_from_model(
+        np.zeros(10), model=random_model, skin=False, bones=False, actuators="position"
+    )
     assert servo.compile().opt.integrator == mujoco.mjtIntegrator.mjINT_IMPLICITFAST
 
 
 def test_rest_and_stand_keyframes(random_model):
-    built = build(np.zeros(10), model=random_model, skin=False, bones=False)
+    built = build_from_model(np.zeros(10), model=random_model, skin=False, bones=False)
     model = built.compile()
     rest, stand = model.key("rest"), model.key("stand")
     np.testing.assert_array_equal(rest.qpos, model.qpos0)
@@ -51,7 +53,9 @@ def test_rest_and_stand_keyframes(random_model):
 
 
 def test_fixed_root_is_moved_to_stand(random_model):
-    built = build(np.zeros(10), model=random_model, skin=False, bones=False, root="fixed")
+    built = build_from_model(
+        np.zeros(10), model=random_model, skin=False, bones=False, root="fixed"
+    )
     assert _gap(built, built.compile().key("stand").qpos) == pytest.approx(0.0, abs=1e-9)
 
 

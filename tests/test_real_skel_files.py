@@ -13,10 +13,10 @@ import numpy as np
 import pytest
 from pose_layouts import to_body_models_pose
 
-from skel2mjcf.model import MODEL_DIR_ENV
-from skel2mjcf.model_source import load_model
-from skel2mjcf.reference import SkelReference
-from skel2mjcf.skeleton import DOF_RANGES
+from skel2mjcf.skel.forward import SkelReference
+from skel2mjcf.skel.model import MODEL_DIR_ENV
+from skel2mjcf.skel.skeleton import DOF_RANGES
+from skel2mjcf.skel.source import load_model
 
 MODEL_DIR = os.environ.get(MODEL_DIR_ENV)
 

@@ -8,8 +8,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from skel2mjcf.model import SkelModel
-from skel2mjcf.reference import (
+from skel2mjcf.skel.forward import (
     SkelReference,
     axis_angle_rotation,
     pelvis_angles,
@@ -17,7 +16,8 @@ from skel2mjcf.reference import (
     scapula_offset,
     spine_offset,
 )
-from skel2mjcf.skeleton import DOF_JOINT, DOF_RANGES
+from skel2mjcf.skel.model import SkelModel
+from skel2mjcf.skel.skeleton import DOF_JOINT, DOF_RANGES
 from skel2mjcf.validation import InputError
 
 

@@ -14,10 +14,10 @@ import skel_by_hand
 from pose_layouts import to_body_models_pose
 from random_model import random_model_dict
 
-from skel2mjcf.model import write_model_file
-from skel2mjcf.model_source import load_model
-from skel2mjcf.reference import SkelReference
-from skel2mjcf.skeleton import DOF_RANGES
+from skel2mjcf.skel.forward import SkelReference
+from skel2mjcf.skel.model import write_model_file
+from skel2mjcf.skel.skeleton import DOF_RANGES
+from skel2mjcf.skel.source import load_model
 
 body_models_skel = pytest.importorskip(
     "body_models.skel.numpy", reason="body-models is not installed (pip install skel2mjcf[compare])"

@@ -16,10 +16,10 @@ import pytest
 import skel_by_hand
 from random_model import random_model_dict
 
-from skel2mjcf.model import SkelModel
-from skel2mjcf.model_source import load_model
-from skel2mjcf.reference import SkelReference
-from skel2mjcf.skeleton import DOF_RANGES
+from skel2mjcf.skel.forward import SkelReference
+from skel2mjcf.skel.model import SkelModel
+from skel2mjcf.skel.skeleton import DOF_RANGES
+from skel2mjcf.skel.source import load_model
 
 ATOL = 1e-10  # both sides compute in float64: agreement to round-off
 

@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 from skel2mjcf import build
-from skel2mjcf.cli import main
-from skel2mjcf.render import BACKGROUND_GREY, RenderUnavailable, render_qpos, save_png
+from skel2mjcf.cli.main import main
+from skel2mjcf.viz.render import BACKGROUND_GREY, RenderUnavailable, render_qpos, save_png
 
 BACKGROUND = int(255 * BACKGROUND_GREY)
 

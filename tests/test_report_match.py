@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 from built_models import BETA_SET, built
 
+from skel2mjcf.checks.match_report import TARGETS, match_report
 from skel2mjcf.mjcf.kinematic_tree import SKEL_TO_MUJOCO
 from skel2mjcf.mjcf.skin import skin_vertices
-from skel2mjcf.reference import SkelReference
-from skel2mjcf.report import TARGETS, match_report
+from skel2mjcf.skel.forward import SkelReference
 
 N_POSES = 20
 
@@ -50,7 +50,7 @@ def test_rest_skin_is_the_shaped_template() -> None:
     option = mujoco.MjvOption()
     scene = mujoco.MjvScene(model, maxgeom=100)
     verts = skin_vertices(model, data, scene, option)[0]
-    v_shaped = SkelReference(b.model).shaped_vertices(b.betas)[0]
+    v_shaped = SkelReference(b.skel_model).shaped_vertices(b.betas)[0]
     np.testing.assert_allclose(verts, v_shaped @ SKEL_TO_MUJOCO.T, atol=1e-6)
 
 
@@ -86,6 +86,6 @@ def test_report_detects_a_wrong_model() -> None:
     b = built("male", "random")
     wrong = b.spec.copy()
     wrong.joint("knee_angle_r").axis = np.asarray(wrong.joint("knee_angle_r").axis) + [0, 1e-3, 0]
-    broken = type(b)(wrong, b.mapping, b.model, b.betas, b.options, b.couplings, b.bone_split)
+    broken = type(b)(wrong, b.mapping, b.skel_model, b.betas, b.options, b.couplings, b.bone_split)
     report = match_report(broken, n_poses=5)
     assert report.joint_position_m > 1e-6 and not report.passed

@@ -10,7 +10,7 @@ from scipy.spatial.transform import Rotation
 
 from skel2mjcf.mjcf.kinematic_tree import SKEL_TO_MUJOCO, add_kinematic_tree
 from skel2mjcf.mjcf.skin import WEIGHT_EPS, add_lbs_skin, skin_vertices
-from skel2mjcf.skeleton import JOINT_NAMES, NUM_DOFS, NUM_JOINTS
+from skel2mjcf.skel.skeleton import JOINT_NAMES, NUM_DOFS, NUM_JOINTS
 
 NUM_VERTS = 80
 

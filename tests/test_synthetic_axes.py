@@ -13,8 +13,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from skel2mjcf.reference import SkelReference, scapula_offset, spine_offset
-from skel2mjcf.skeleton import DOF_NAMES, DOF_RANGES
+from skel2mjcf.skel.forward import SkelReference, scapula_offset, spine_offset
+from skel2mjcf.skel.skeleton import DOF_NAMES, DOF_RANGES
 
 _R_TO_L = {1: 6, 2: 7, 3: 8, 4: 9, 5: 10, 14: 19, 15: 20, 16: 21, 17: 22, 18: 23}
 _X, _Y, _Z = np.eye(3)

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from skel2mjcf.reference import SkelReference
-from skel2mjcf.skeleton import JOINT_NAMES
+from skel2mjcf.skel.forward import SkelReference
+from skel2mjcf.skel.skeleton import JOINT_NAMES
 from skel2mjcf.synthetic import bones, meshcheck, recipe
 
 

@@ -8,10 +8,10 @@ import dataclasses
 import numpy as np
 import pytest
 
-from skel2mjcf.bundled import synthetic_correctives_path
-from skel2mjcf.model import GENDERS
-from skel2mjcf.reference import SkelReference
-from skel2mjcf.skeleton import DOF_NAMES
+from skel2mjcf.io.bundled import synthetic_correctives_path
+from skel2mjcf.skel.forward import SkelReference
+from skel2mjcf.skel.model import GENDERS
+from skel2mjcf.skel.skeleton import DOF_NAMES
 from skel2mjcf.synthetic import correctives, meshcheck, recipe
 from skel2mjcf.synthetic.model_dict import load_correctives, load_skin_mesh
 

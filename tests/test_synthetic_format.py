@@ -8,10 +8,10 @@ import scipy.sparse
 import skel_by_hand
 import trimesh
 
-from skel2mjcf.model import REQUIRED_KEYS, SPARSE_KEYS, model_from_dict
-from skel2mjcf.model_source import load_model
-from skel2mjcf.reference import SkelReference
-from skel2mjcf.skeleton import DOF_NAMES, DOF_RANGES, JOINT_NAMES, PARENTS
+from skel2mjcf.skel.forward import SkelReference
+from skel2mjcf.skel.model import REQUIRED_KEYS, SPARSE_KEYS, model_from_dict
+from skel2mjcf.skel.skeleton import DOF_NAMES, DOF_RANGES, JOINT_NAMES, PARENTS
+from skel2mjcf.skel.source import load_model
 from skel2mjcf.synthetic import synthetic_model_dict, write_synthetic_files
 from skel2mjcf.synthetic.correctives import CORRECTED_JOINTS, feature_columns
 from skel2mjcf.synthetic.model_dict import build_model_dict, load_skin_mesh

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from skel2mjcf.reference import SkelReference
+from skel2mjcf.skel.forward import SkelReference
 from skel2mjcf.synthetic import meshcheck, recipe, shape
 
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from skel2mjcf.reference import SkelReference
+from skel2mjcf.skel.forward import SkelReference
 
 
 def test_skin_weights(synthetic_model):

@@ -6,8 +6,8 @@ import json
 
 import pytest
 
-from skel2mjcf.bundled import demo_walk_path
-from skel2mjcf.cli import main
+from skel2mjcf.cli.main import main
+from skel2mjcf.io.bundled import demo_walk_path
 from skel2mjcf.tracking.inputs import ClipListError, find_clips
 
 

@@ -82,15 +82,15 @@ def test_layout_reads_the_generated_model() -> None:
     assert np.all(layout.gear > 0)
     assert layout.mass == pytest.approx(float(model.body_subtreemass[1]))
     with pytest.raises(ValueError, match="motor"):
-        from skel2mjcf.mjcf import build
+        from skel2mjcf.mjcf import build_from_model
 
-        servo = build(body.betas, model=body.model, skin=False, bones=False,
+        servo = build_from_model(body.betas, model=body.skel_model, skin=False, bones=False,
                       actuators="position")  # fmt: skip
         ModelLayout.from_model(servo.compile(), servo.mapping)
 
 
 def test_hovering_contacts_are_not_braked() -> None:
-    """A planted foot's contact reported from CONTACT_HEIGHT away, not touching yet, gets no
+    """A planted foot's contact reported from CONTACT_GAP away, not touching yet, gets no
     slip-stop row: at the walk's reference states the plan moves such a point (landing
     heel, rising toe) as the reference does, not by the braking ``-CONTACT_DAMPING·v_n``
     that held the heel above the floor at heel strike and the toe on it at push-off (which

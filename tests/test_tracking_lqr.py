@@ -12,7 +12,7 @@ import pytest
 import scipy.linalg
 from tracking_fixtures import WALK, walk, walk_body
 
-from skel2mjcf.cli import main
+from skel2mjcf.cli.main import main
 from skel2mjcf.tracking import LqrPlanner, track, tracking_report
 from skel2mjcf.tracking.consistency import PASSES
 from skel2mjcf.tracking.layout import ModelLayout

@@ -9,7 +9,7 @@ from tracking_fixtures import walk, walk_body
 
 from skel2mjcf.mjcf.kinematic_tree import SKEL_TO_MUJOCO
 from skel2mjcf.mjcf.scene import lowest_collision_z
-from skel2mjcf.reference import SkelReference
+from skel2mjcf.skel.forward import SkelReference
 from skel2mjcf.tracking.reference import reference_motion, smooth_envelope
 from skel2mjcf.tracking.tracker import scene_model
 
@@ -32,7 +32,7 @@ def test_reference_passes_through_the_clip_frames() -> None:
     np.testing.assert_allclose(ref.poses[steps], clip.poses[frames], atol=1e-9)
     np.testing.assert_allclose(ref.trans[steps], clip.trans[frames], atol=1e-9)
     # the error metric's targets are the SKEL joints themselves (MuJoCo world frame)
-    joints = SkelReference(walk_body().model).forward(
+    joints = SkelReference(walk_body().skel_model).forward(
         clip.poses[frames], clip.betas, clip.trans[frames], pose_correctives=False,
         skeleton_mesh=False,
     ).joints  # fmt: skip

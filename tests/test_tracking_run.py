@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 from tracking_fixtures import WALK, standing_clip, walk, walk_body
 
-from skel2mjcf.cli import main
-from skel2mjcf.skeleton import JOINT_NAMES
+from skel2mjcf.cli.main import main
+from skel2mjcf.skel.skeleton import JOINT_NAMES
 from skel2mjcf.tracking import track, tracking_report
 
 SLICE = 1.0  # s of the walk tracked in tests
@@ -114,7 +114,7 @@ def test_plot_of_reports(tmp_path) -> None:
     pytest.importorskip(
         "matplotlib", reason="matplotlib is not installed (pip install skel2mjcf[plot])"
     )
-    from skel2mjcf.tracking.plot import plot_reports
+    from skel2mjcf.viz.tracking_plot import plot_reports
 
     path = plot_reports({"residual": _walk_report(True), "no residual": _walk_report(False)},
                         tmp_path / "errors.png")  # fmt: skip
@@ -123,9 +123,9 @@ def test_plot_of_reports(tmp_path) -> None:
 
 def test_video_frames(tmp_path) -> None:
     """Three frames of a run, as mp4 or PNG frames; skips without an OpenGL backend."""
-    from skel2mjcf.render import RenderUnavailable
     from skel2mjcf.tracking.tracker import scene_model
-    from skel2mjcf.tracking.video import write_video
+    from skel2mjcf.viz.render import RenderUnavailable
+    from skel2mjcf.viz.video import write_video
 
     model, _ = scene_model(walk_body())
     qpos = walk_body().mapping.qpos_from_skel(walk().poses[:3], walk().trans[:3])

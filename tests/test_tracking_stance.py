@@ -6,7 +6,7 @@ import numpy as np
 from tracking_fixtures import walk_body
 
 from skel2mjcf.mjcf.scene import lowest_collision_z
-from skel2mjcf.skeleton import DOF_NAMES
+from skel2mjcf.skel.skeleton import DOF_NAMES
 from skel2mjcf.tracking.balance import FOOT, SIDES
 from skel2mjcf.tracking.reference import body_frames
 from skel2mjcf.tracking.stance import (

@@ -13,13 +13,15 @@ import numpy as np
 import pytest
 from tracking_fixtures import WALK, walk, walk_body
 
-from skel2mjcf.cli import main
+from skel2mjcf.cli import track as command
+from skel2mjcf.cli.main import main
+from skel2mjcf.io.outputs import MARKER, is_complete
 from skel2mjcf.motion import read_motion
-from skel2mjcf.outputs import MARKER, is_complete
-from skel2mjcf.render import BACKGROUND_GREY, RenderUnavailable, check_gl_backend
-from skel2mjcf.tracking import command, plot, tracker
+from skel2mjcf.tracking import tracker
 from skel2mjcf.tracking.tracker import scene_model
-from skel2mjcf.tracking.video import HEIGHT, WIDTH, render_frames
+from skel2mjcf.viz import tracking_plot as plot
+from skel2mjcf.viz.render import BACKGROUND_GREY, RenderUnavailable, check_gl_backend
+from skel2mjcf.viz.video import HEIGHT, WIDTH, render_frames
 
 
 def test_frames_are_bright_and_the_body_stands_out() -> None:

@@ -6,15 +6,16 @@ import mujoco
 import numpy as np
 import pytest
 
-from skel2mjcf import write as write_mod
-from skel2mjcf.mjcf import build
-from skel2mjcf.outputs import MARKER, is_complete
-from skel2mjcf.write import ModelFolderExistsError, check_name, write_model_folder
+import skel2mjcf
+from skel2mjcf.io import model_folder as write_mod
+from skel2mjcf.io.model_folder import ModelFolderExistsError, check_name, write_model_folder
+from skel2mjcf.io.outputs import MARKER, is_complete
+from skel2mjcf.mjcf import build_from_model
 
 
 @pytest.fixture(scope="module")
 def built(random_model):
-    return build(np.zeros(10), model=random_model, collision="hulls")
+    return build_from_model(np.zeros(10), model=random_model, collision="hulls")
 
 
 @pytest.fixture(scope="module")
@@ -77,7 +78,7 @@ def test_model_json_and_readme(folder, built):
     assert meta["name"] == "subject"
     assert meta["betas"] == [0.0] * 10
     assert meta["gender"] == "male"
-    assert meta["source"] == built.model.source
+    assert meta["source"] == built.skel_model.source
     assert meta["density"] == 1000.0
     assert meta["collision"] == "hulls"
     assert meta["report"] == {"max_joint_error_m": 1e-9}
@@ -122,9 +123,9 @@ def test_bad_names(bad):
 
 def test_written_file_matches_the_reference_exactly(synthetic_male, tmp_path):
     """The MJCF file itself (not only the in-memory spec) meets every match-report target."""
-    from skel2mjcf.report import match_report
+    from skel2mjcf.checks.match_report import match_report
 
-    built = build(np.linspace(-1.0, 1.0, 10), model=synthetic_male)
+    built = build_from_model(np.linspace(-1.0, 1.0, 10), model=synthetic_male)
     folder = write_model_folder(built, tmp_path, "exact")
     from_file = mujoco.MjModel.from_xml_path(str(folder / "exact.xml"))
     report = match_report(built, n_poses=20, model=from_file)
@@ -138,11 +139,11 @@ def test_written_file_matches_the_reference_exactly(synthetic_male, tmp_path):
 
 
 def test_write_stores_the_computed_report(random_model, tmp_path):
-    from skel2mjcf.report import match_report
+    from skel2mjcf.checks.match_report import match_report
 
-    built = build(np.zeros(10), model=random_model, collision=None)
+    built = build_from_model(np.zeros(10), model=random_model, collision=None)
     report = match_report(built, n_poses=2)
-    folder = built.write(tmp_path, "checked")
+    folder = skel2mjcf.write(built, tmp_path, "checked")
     stored = json.loads((folder / "model.json").read_text())["report"]
     assert stored["joint_position_m"] == pytest.approx(report.joint_position_m, abs=1e-18)
     assert "Match" in (folder / "README.md").read_text()
@@ -174,6 +175,8 @@ def test_notice_and_version(folder, synthetic_male, tmp_path):
     assert meta["skel2mjcf_version"] == skel2mjcf.__version__
     licensed = (folder / "NOTICE").read_text()
     assert meta["source"] in licensed and "derived" in licensed and "licence" in licensed
-    stand_in = write_model_folder(build(np.zeros(10), model=synthetic_male), tmp_path, "s")
+    stand_in = write_model_folder(
+        build_from_model(np.zeros(10), model=synthetic_male), tmp_path, "s"
+    )
     text = (stand_in / "NOTICE").read_text()
     assert "not SKEL" in text and "Apache License 2.0" in text and "derived from" not in text

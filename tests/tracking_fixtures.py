@@ -6,10 +6,10 @@ import functools
 
 import numpy as np
 
-from skel2mjcf.bundled import demo_walk_path
-from skel2mjcf.mjcf import BuiltModel, build
-from skel2mjcf.model_source import load_model
+from skel2mjcf.io.bundled import demo_walk_path
+from skel2mjcf.mjcf import BuiltModel, build_from_model
 from skel2mjcf.motion import MotionClip, read_motion
+from skel2mjcf.skel.source import load_model
 
 WALK = demo_walk_path()
 
@@ -23,8 +23,8 @@ def walk() -> MotionClip:
 def walk_body() -> BuiltModel:
     """The walk's body (β of the clip, synthetic stand-in), motors and capsule/box geoms."""
     clip = walk()
-    return build(clip.subject_betas, model=load_model(None, clip.gender or "male"), skin=False,
-                 bones=False)  # fmt: skip
+    return build_from_model(clip.subject_betas, model=load_model(None, clip.gender or "male"),
+                            skin=False, bones=False)  # fmt: skip
 
 
 @functools.cache

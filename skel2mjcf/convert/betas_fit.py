@@ -24,8 +24,8 @@ import numpy as np
 from skel2mjcf.convert.opensim_fit import LONG_BONES, Mapping
 from skel2mjcf.convert.opensim_model import OpenSimModel
 from skel2mjcf.convert.solver import least_squares
-from skel2mjcf.reference import SkelReference
-from skel2mjcf.skeleton import JOINT_NAMES, NUM_BETAS
+from skel2mjcf.skel.forward import SkelReference
+from skel2mjcf.skel.skeleton import JOINT_NAMES, NUM_BETAS
 
 _PRIOR = 0.005
 #: Weight of a measured stature against each segment length's (relative errors): it is

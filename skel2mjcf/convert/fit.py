@@ -5,7 +5,7 @@ bones should point: a full orientation for each mapped bone (SKEL's ``joints_ori
 unit direction from one joint centre to another for the long bones, and where the
 midpoint of the hip centres should be. :func:`fit_poses` solves all frames at once with
 the batched Levenberg-Marquardt of :mod:`skel2mjcf.convert.solver`, keeping every DOF in
-:data:`skel2mjcf.skeleton.DOF_RANGES` (the root is free). Its Jacobian is analytic: a
+:data:`skel2mjcf.skel.skeleton.DOF_RANGES` (the root is free). Its Jacobian is analytic: a
 DOF ``k`` turns every bone below it with angular velocity ``ω_k``
 (:meth:`SkelReference.world_dof_axes`) and moves a joint centre ``p`` by ``ω_k × (p -
 o_k)``; the small translations of the spine and scapula joints are left out of the
@@ -26,8 +26,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from skel2mjcf.convert.solver import least_squares
-from skel2mjcf.reference import SkelReference
-from skel2mjcf.skeleton import DOF_JOINT, DOF_NAMES, DOF_RANGES, NUM_DOFS, PARENTS
+from skel2mjcf.skel.forward import SkelReference
+from skel2mjcf.skel.skeleton import DOF_JOINT, DOF_NAMES, DOF_RANGES, NUM_DOFS, PARENTS
 
 W_ROT, W_DIR, W_ROOT, W_TIE, W_PRIOR = 1.0, 5.0, 10.0, 0.3, 0.01
 COARSE_STRIDE = 8

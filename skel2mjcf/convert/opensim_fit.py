@@ -29,8 +29,8 @@ from skel2mjcf.convert.frames import rotations_to_skel, to_skel
 from skel2mjcf.convert.opensim_model import BodyPoses, OpenSimModel
 from skel2mjcf.convert.rhythm import scapula_angles
 from skel2mjcf.convert.solver import least_squares
-from skel2mjcf.reference import SkelReference, pelvis_angles
-from skel2mjcf.skeleton import DOF_NAMES, DOF_RANGES, JOINT_NAMES, NUM_DOFS
+from skel2mjcf.skel.forward import SkelReference, pelvis_angles
+from skel2mjcf.skel.skeleton import DOF_NAMES, DOF_RANGES, JOINT_NAMES, LEG_DOFS, NUM_DOFS
 
 SIDES = ("r", "l")
 
@@ -77,7 +77,6 @@ HINGES = {
         ("wrist_flexion", "hand"),
     )
 }  # fmt: skip
-LEG_DOFS = tuple(range(3, 17))
 SPINE_DOFS = tuple(range(17, 23))
 HEAD_DOFS = (23, 24, 25)
 ARM_DOFS = {s: tuple(DOF_NAMES.index(f"{n}") for n in _arm) for s, _arm in (
@@ -131,7 +130,7 @@ class Mapping:
         return [lb for lb in LONG_BONES if {lb[1], lb[2]} <= set(self.bodies)]
 
     def free_dofs(self) -> np.ndarray:
-        free = list(range(3)) + list(LEG_DOFS)
+        free = list(range(3)) + list(LEG_DOFS["r"] + LEG_DOFS["l"])
         if "thorax" in self.bodies:
             free += list(SPINE_DOFS)
         if "head" in self.bodies:
@@ -205,7 +204,7 @@ def calibrate(
     pairs_arr, targets = np.array(pairs), np.array(directions)
     hinge_axes_arr = np.array(hinge_axes).reshape(-1, 3)
     base = _rest_pose(reference, {s: np.zeros(1) for s in SIDES})
-    free = np.array(list(LEG_DOFS) + list(ARM_DOFS["r"]) + list(ARM_DOFS["l"]))
+    free = np.array(list(LEG_DOFS["r"] + LEG_DOFS["l"]) + list(ARM_DOFS["r"]) + list(ARM_DOFS["l"]))
     labels += [_part(DOF_NAMES[k]) for k in free]
     betas_row = np.asarray(betas)[None]
 

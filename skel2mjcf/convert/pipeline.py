@@ -26,16 +26,16 @@ from skel2mjcf.convert.postprocess import (
     lowpass,
     treadmill_guess,
 )
-from skel2mjcf.model import SkelModel
-from skel2mjcf.model_source import load_model
 from skel2mjcf.motion import read_motion
 from skel2mjcf.motion.clip import MotionClip, MotionFileError, MotionFileWarning, clip_from_file
 from skel2mjcf.motion.contact import contact_report
 from skel2mjcf.motion.opensim_mot import COORDINATES
 from skel2mjcf.motion.opensim_table import read_table, rotations_in_degrees
 from skel2mjcf.motion.resample import unwrap_pelvis
-from skel2mjcf.reference import SkelReference
-from skel2mjcf.skeleton import DOF_RANGES, NUM_BETAS
+from skel2mjcf.skel.forward import SkelReference
+from skel2mjcf.skel.model import SkelModel
+from skel2mjcf.skel.skeleton import DOF_RANGES, NUM_BETAS
+from skel2mjcf.skel.source import load_model
 
 #: Fewest SKEL coordinate names that make a file a BSM file.
 BSM_MIN_COLUMNS = 30

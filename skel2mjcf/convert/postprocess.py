@@ -24,7 +24,7 @@
 * :func:`treadmill_guess` / :func:`add_belt` — a trial whose pelvis hardly travels while
   the foot on the floor moves backwards is a treadmill trial; adding the belt speed along
   the walking direction turns it into overground motion. The foot on the floor is the
-  lower foot in single support (within ``CONTACT_HEIGHT`` of the clip's lowest point while
+  lower foot in single support (within ``FOOT_DOWN_HEIGHT`` of the clip's lowest point while
   the other foot is higher); its talus gives the speed.
 """
 
@@ -36,10 +36,10 @@ import numpy as np
 from scipy.ndimage import minimum_filter1d
 from scipy.signal import butter, filtfilt
 
-from skel2mjcf.model import SkelModel
 from skel2mjcf.motion.clip import MotionClip
 from skel2mjcf.motion.contact import foot_vertices, skin_positions
-from skel2mjcf.reference import SkelReference
+from skel2mjcf.skel.forward import SkelReference
+from skel2mjcf.skel.model import SkelModel
 
 DEFAULT_CUTOFF_HZ = 6.0
 FILTER_ORDER = 4
@@ -58,7 +58,7 @@ TREADMILL_TRAVEL = 0.3
 #: Backward speed of the stance foot above which it is one, m/s.
 TREADMILL_FOOT = 0.4
 #: A foot is on the floor while its lowest point is within this of the floor, m.
-CONTACT_HEIGHT = 0.02
+FOOT_DOWN_HEIGHT = 0.02
 _CHUNK = 256
 
 
@@ -182,10 +182,10 @@ def treadmill_guess(
     talus = np.where(side[:, None] == 0, out.joints[:, 3], out.joints[:, 8])
     toes = np.where(side[:, None] == 0, out.joints[:, 5], out.joints[:, 10])
     floor = lowest[:, 1].min()
-    down = lowest[:, 1] - floor < CONTACT_HEIGHT
+    down = lowest[:, 1] - floor < FOOT_DOWN_HEIGHT
     # single support only: in double support the lower foot may be the one pushing off,
     # its toes on the floor and its talus already moving forward
-    other_up = feet[np.arange(len(side)), 1 - side, 1] - floor > CONTACT_HEIGHT
+    other_up = feet[np.arange(len(side)), 1 - side, 1] - floor > FOOT_DOWN_HEIGHT
     velocity = np.gradient(talus, axis=0) * clip.fps
     same = np.r_[side[1:] == side[:-1], False] & np.r_[False, side[1:] == side[:-1]]
     stance = down & other_up & same

@@ -14,8 +14,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from skel2mjcf.reference import SkelReference
-from skel2mjcf.skeleton import DOF_NAMES, DOF_RANGES, JOINT_NAMES
+from skel2mjcf.skel.forward import SkelReference
+from skel2mjcf.skel.skeleton import DOF_NAMES, DOF_RANGES, JOINT_NAMES
 
 #: Humeral elevation before the scapula starts to rotate (Inman 1944), rad.
 SETTING_PHASE = np.deg2rad(30.0)

@@ -5,7 +5,7 @@ Either way the walker needs three things, collected in :class:`BodySource`:
 - the MJCF, parsed by ``dm_control.mjcf`` (meshes and skins of a built model are inline in
   its XML; a model folder's ``<name>.xml`` references ``assets/`` relative to itself);
 - the plain-MuJoCo model of the same body with its own free root (the *kinematic model*):
-  its ``qpos`` is what :class:`skel2mjcf.mapping.PoseMapping` produces, and kinematics of a
+  its ``qpos`` is what :class:`skel2mjcf.mjcf.mapping.PoseMapping` produces, and kinematics of a
   separate ``MjData`` on it give reference body positions for tracking;
 - the pose mapping (SKEL ``poses, trans`` <-> kinematic ``qpos``). A model folder does not
   store it: it is rebuilt from the β, gender and root kept in ``model.json``, kinematics
@@ -24,11 +24,11 @@ import mujoco
 import numpy as np
 from dm_control import mjcf
 
-from skel2mjcf.mapping import PoseMapping
-from skel2mjcf.mjcf import BuiltModel, build
-from skel2mjcf.model import SkelModel
-from skel2mjcf.model_source import load_model
-from skel2mjcf.skeleton import JOINT_NAMES
+from skel2mjcf.mjcf import BuiltModel, build_from_model
+from skel2mjcf.mjcf.mapping import PoseMapping
+from skel2mjcf.skel.model import SkelModel
+from skel2mjcf.skel.skeleton import JOINT_NAMES
+from skel2mjcf.skel.source import load_model
 from skel2mjcf.validation import InputError
 
 SCENE_FILE = "scene.xml"
@@ -90,7 +90,7 @@ def source_from_options(
     model_dir: str | os.PathLike | None,
     build_options: dict,
 ) -> BodySource:
-    """Build the body for ``betas`` (zeros if None) and ``gender`` with ``build()``.
+    """Build the body for ``betas`` (zeros if None) and ``gender`` with ``build_from_model()``.
 
     ``model_dir``: folder (or file) of the SKEL model files, else ``load_model``'s default
     (``SKEL2MJCF_MODEL_DIR``, then the synthetic stand-in).
@@ -100,7 +100,7 @@ def source_from_options(
         raise ValueError(f"root={root!r}: a walker needs root='free' (dm_control adds the "
                          "free joint when the walker is attached to an arena)")  # fmt: skip
     betas = np.zeros(10) if betas is None else betas
-    built = build(betas, load_model(model_dir, gender), **build_options)
+    built = build_from_model(betas, load_model(model_dir, gender), **build_options)
     return source_from_built(built)
 
 
@@ -130,7 +130,7 @@ def _rebuilt_mapping(
     model: mujoco.MjModel, betas: np.ndarray, body_model: SkelModel, where: Path
 ) -> PoseMapping:
     """The mapping of a kinematics-only rebuild, checked against the folder's bodies."""
-    rebuilt = build(betas, model=body_model, root="free", skin=False, bones=False,
+    rebuilt = build_from_model(betas, model=body_model, root="free", skin=False, bones=False,
                     collision=None, actuators="none", keyframes=False)  # fmt: skip
     check = rebuilt.compile()
     for name in JOINT_NAMES[1:]:

@@ -47,13 +47,13 @@ from skel2mjcf.dm_control.source import (
 from skel2mjcf.mjcf.assemble import BONE_GROUP, HINGE_CLASS, SKIN_GROUP, stand_poses
 from skel2mjcf.mjcf.kinematic_tree import FREE_JOINT_NAME
 from skel2mjcf.mjcf.scene import lowest_collision_z
-from skel2mjcf.skeleton import DOF_NAMES, JOINT_DOFS, JOINT_NAMES
+from skel2mjcf.skel.skeleton import DOF_NAMES, FOOT_JOINTS, JOINT_DOFS, JOINT_NAMES
 
 ROOT_BODY = "pelvis"
 HEAD_BODY = "head"
 TORSO_BODY = "thorax"
 END_EFFECTORS = ("hand_r", "hand_l", "calcn_r", "calcn_l")
-FOOT_BODIES = ("talus_r", "calcn_r", "toes_r", "talus_l", "calcn_l", "toes_l")
+FOOT_BODIES = FOOT_JOINTS["r"] + FOOT_JOINTS["l"]
 TOUCH_BODIES = ("calcn_r", "toes_r", "calcn_l", "toes_l")
 ROOT_SENSOR_SITE = "root_sensor"
 EGOCENTRIC_CAMERA = "egocentric"
@@ -208,7 +208,7 @@ class SkelWalker(legacy_base.Walker):
     @property
     def mapping(self):
         """SKEL ``(poses, trans)`` <-> kinematic-model ``qpos``
-        (:class:`skel2mjcf.mapping.PoseMapping`)."""
+        (:class:`skel2mjcf.mjcf.mapping.PoseMapping`)."""
         return self._source.mapping
 
     @property

@@ -33,7 +33,7 @@ from typing import NamedTuple
 
 import mujoco
 
-from skel2mjcf.skeleton import sideless_key
+from skel2mjcf.skel.skeleton import sideless_key
 
 ACTUATOR_KINDS = ("motor", "position", "none")
 SOURCE_GYMNAST = (

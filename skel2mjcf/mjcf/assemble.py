@@ -10,13 +10,11 @@ reference for the given β in the SKEL world rest frame and is moved here into b
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
-from pathlib import Path
 from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
 
-from skel2mjcf.mapping import PoseMapping
 from skel2mjcf.mjcf.actuators import ACTUATOR_KINDS, add_actuators
 from skel2mjcf.mjcf.bone_meshes import BoneSplit, add_bone_meshes, split_bones
 from skel2mjcf.mjcf.collision import (
@@ -28,15 +26,17 @@ from skel2mjcf.mjcf.collision import (
 from skel2mjcf.mjcf.couplings import CouplingFit, add_couplings, coupled_slides
 from skel2mjcf.mjcf.inertia import DEFAULT_DENSITY, SegmentInertia, segment_inertias
 from skel2mjcf.mjcf.kinematic_tree import ROOTS, KinematicTree, add_kinematic_tree
+from skel2mjcf.mjcf.mapping import PoseMapping
+from skel2mjcf.mjcf.precision import restore_precision
 from skel2mjcf.mjcf.scene import add_keyframes, configure_options
 from skel2mjcf.mjcf.skin import BODY_SKIN_NAME, add_lbs_skin
-from skel2mjcf.model import SkelModel
-from skel2mjcf.reference import SkelReference
-from skel2mjcf.skeleton import DOF_NAMES, DOF_RANGES, NUM_BETAS
+from skel2mjcf.skel.forward import SkelReference
+from skel2mjcf.skel.model import SkelModel
+from skel2mjcf.skel.skeleton import DOF_NAMES, DOF_RANGES, NUM_BETAS
 from skel2mjcf.validation import finite_array
 
 if TYPE_CHECKING:
-    from skel2mjcf.report import MatchReport
+    from skel2mjcf.checks.match_report import MatchReport
 
 #: Mass (kg) and principal inertia (kg·m²) of an intermediate ``<joint>_offset`` body.
 OFFSET_BODY_MASS = 1e-3
@@ -65,7 +65,7 @@ HINGE_CLASS = "hinge"
 
 @dataclass(frozen=True)
 class BuildOptions:
-    """Options of :func:`build` (see its docstring)."""
+    """Options of :func:`build_from_model` (see its docstring)."""
 
     root: str = "free"
     skin: bool = True
@@ -97,15 +97,16 @@ class BuildOptions:
 class BuiltModel:
     """A generated model: the ``MjSpec``, its pose mapping and what the build measured.
 
-    ``options`` are the :class:`BuildOptions` as a dict; ``couplings`` holds the quartic
-    fit (and its worst error, m) of every coupled slide;
+    ``skel_model`` is the SKEL body model it was built from (a :class:`SkelModel`, not a
+    MuJoCo model); ``options`` are the :class:`BuildOptions` as a dict; ``couplings``
+    holds the quartic fit (and its worst error, m) of every coupled slide;
     ``bone_split`` how the skeleton mesh was divided into rigid meshes and the blended skin;
     ``inertias`` the segment inertial properties (SKEL world rest frame).
     """
 
     spec: mujoco.MjSpec
     mapping: PoseMapping
-    model: SkelModel
+    skel_model: SkelModel
     betas: np.ndarray
     options: dict
     couplings: list[CouplingFit]
@@ -115,7 +116,7 @@ class BuiltModel:
 
     @property
     def gender(self) -> str:
-        return self.model.gender
+        return self.skel_model.gender
 
     @property
     def name(self) -> str:
@@ -124,36 +125,11 @@ class BuiltModel:
     @property
     def xml(self) -> str:
         """The MJCF text, full precision (meshes and skins inline; no file references)."""
-        from skel2mjcf.write import restore_precision
-
         return restore_precision(self.spec.to_xml(), self.spec, self.spec.compile())
 
     def compile(self) -> mujoco.MjModel:
         """Compile the spec into a fresh ``mujoco.MjModel``."""
         return self.spec.compile()
-
-    def write(
-        self,
-        directory: str | Path,
-        name: str | None = None,
-        *,
-        force: bool = False,
-        report: MatchReport | None = None,
-    ) -> Path:
-        """Write the model folder ``<directory>/<name>/`` (MJCF, mesh assets, scene.xml,
-        README, model.json with ``report``, by default the match report last computed for
-        this model, if any); ``name`` defaults to the model name. Returns the folder."""
-        from skel2mjcf.write import write_model_folder
-
-        report = report if report is not None else self.report
-        return write_model_folder(
-            self,
-            directory,
-            name or self.name,
-            force=force,
-            report=None if report is None else report.to_dict(),
-            report_text=None if report is None else report.format_table(),
-        )
 
 
 def _add_classes(spec: mujoco.MjSpec) -> dict[str, mujoco.MjsDefault]:
@@ -203,7 +179,7 @@ def stand_poses() -> np.ndarray:
     return np.clip(np.zeros(len(DOF_NAMES)), DOF_RANGES[:, 0], DOF_RANGES[:, 1])
 
 
-def build(betas: np.ndarray, model: SkelModel, **options: object) -> BuiltModel:
+def build_from_model(betas: np.ndarray, model: SkelModel, **options: object) -> BuiltModel:
     """Build the MuJoCo model of the SKEL body ``model`` with shape ``betas`` (10,).
 
     ``model`` is a loaded :class:`SkelModel` (the builder reads no files; see

@@ -20,7 +20,7 @@ import mujoco
 import numpy as np
 
 from skel2mjcf.mjcf.skin import add_lbs_skin
-from skel2mjcf.skeleton import JOINT_NAMES
+from skel2mjcf.skel.skeleton import JOINT_NAMES
 
 #: Name of the skin carrying the bone groups with blended weights.
 BLENDED_SKIN_NAME = "bones_blended"

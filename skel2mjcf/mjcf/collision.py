@@ -31,7 +31,7 @@ import numpy as np
 import trimesh
 from scipy.spatial import QhullError
 
-from skel2mjcf.skeleton import JOINT_NAMES, NUM_JOINTS, PARENTS
+from skel2mjcf.skel.skeleton import JOINT_NAMES, NUM_JOINTS, PARENTS
 
 COLLISION_KINDS = ("capsules", "hulls", "bones")
 FOOT_BOX_JOINTS = (4, 5, 9, 10)  # calcn_r, toes_r, calcn_l, toes_l
@@ -208,7 +208,7 @@ def collision_geoms(model, betas: np.ndarray, kind: str = "capsules") -> list[Co
     largest skin weight; ``bones`` uses the bone meshes at q = 0, each vertex owned by its
     bone (``skel_weights_rigid``).
     """
-    from skel2mjcf.reference import SkelReference
+    from skel2mjcf.skel.forward import SkelReference
 
     if kind not in COLLISION_KINDS:
         raise ValueError(f"unknown collision kind {kind!r}; choose from {COLLISION_KINDS}")

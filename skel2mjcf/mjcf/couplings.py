@@ -2,7 +2,7 @@
 
 SKEL moves the spine joints (constant curvature) and the scapulae (on an ellipsoid) by an
 offset in the parent's frame that depends on the joint's own angles (skel2mjcf/SKEL_MATH.md §4.5);
-the offset formulas come from :mod:`skel2mjcf.reference`. MuJoCo represents each offset
+the offset formulas come from :mod:`skel2mjcf.skel.forward`. MuJoCo represents each offset
 component as a slide joint on the ``<joint>_offset`` body whose value is a function of one
 *driver* ``s = Σ c_k·q_k`` of SKEL angles:
 
@@ -29,8 +29,8 @@ import mujoco
 import numpy as np
 
 from skel2mjcf.mjcf.kinematic_tree import KinematicTree, offset_body_name
-from skel2mjcf.reference import scapula_offset, spine_offset
-from skel2mjcf.skeleton import (
+from skel2mjcf.skel.forward import scapula_offset, spine_offset
+from skel2mjcf.skel.skeleton import (
     DOF_NAMES,
     DOF_RANGES,
     JOINT_DOFS,
@@ -149,7 +149,7 @@ def coupled_slides(arc_lengths: np.ndarray, scapula_dims: np.ndarray) -> list[Co
     """All 20 coupled slides for one β, grouped by joint (spine joints, then scapulae).
 
     ``arc_lengths`` (3,) for joints 11, 12, 13 and ``scapula_dims`` (2,) = (w, h), metres,
-    from :class:`skel2mjcf.reference.SkelReference`.
+    from :class:`skel2mjcf.skel.forward.SkelReference`.
     """
     slides: list[CoupledSlide] = []
     for joint, length in zip(SPINE_JOINTS, np.asarray(arc_lengths, dtype=float), strict=True):

@@ -24,7 +24,7 @@ import numpy as np
 import scipy.spatial
 import trimesh
 
-from skel2mjcf.skeleton import CHILDREN, JOINT_NAMES, NUM_JOINTS
+from skel2mjcf.skel.skeleton import CHILDREN, JOINT_NAMES, NUM_JOINTS
 
 #: How the body volume is divided among the joints (see the module docstring).
 SPLITS = ("segments", "weights")
@@ -293,12 +293,12 @@ def segment_inertias(
 ) -> list[SegmentInertia]:
     """Mass, com and inertia of each of the 24 SKEL joints' body parts for shape ``betas``.
 
-    ``model`` is a :class:`skel2mjcf.model.SkelModel`; the volume is that of the shaped
+    ``model`` is a :class:`skel2mjcf.skel.model.SkelModel`; the volume is that of the shaped
     rest skin ``v_shaped`` (q = 0), in the SKEL world rest frame. ``density`` kg/m³;
     ``total_mass`` kg (e.g. a measured body weight) rescales the result to that mass;
     ``split`` see :func:`inertias_from_mesh`.
     """
-    from skel2mjcf.reference import SkelReference
+    from skel2mjcf.skel.forward import SkelReference
 
     ref = SkelReference(model)
     betas = np.asarray(betas, dtype=np.float64).reshape(1, -1)

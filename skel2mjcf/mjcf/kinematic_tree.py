@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from skel2mjcf.skeleton import (
+from skel2mjcf.skel.skeleton import (
     DOF_NAMES,
     DOF_RANGES,
     JOINT_DOFS,

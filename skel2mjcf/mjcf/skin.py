@@ -14,7 +14,7 @@ import mujoco
 import numpy as np
 
 from skel2mjcf.mjcf.kinematic_tree import SKEL_TO_MUJOCO, SKEL_TO_MUJOCO_QUAT
-from skel2mjcf.skeleton import JOINT_NAMES
+from skel2mjcf.skel.skeleton import JOINT_NAMES
 
 #: Name of the body's skin (the shaped SKEL skin, bound with ``skin_weights``).
 BODY_SKIN_NAME = "skin"

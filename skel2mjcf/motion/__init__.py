@@ -5,7 +5,7 @@
 - Readers/writers: :func:`read_skel_motion` / :func:`write_skel_motion` (SKEL aligner
   ``.pkl`` and ``.npz``), :func:`read_mot` / :func:`write_mot` (OpenSim ``.mot`` of BSM
   coordinates); :func:`read_motion` picks one by suffix.
-- :func:`skel2mjcf.motion.resample.resample` (also ``clip.resampled(fps)``) and
+- :func:`skel2mjcf.motion.resample.resample` and
   :func:`skel2mjcf.motion.world.rotate_world` (Z-up clips).
 - :mod:`.gait`: the bundled synthetic walking clip; :mod:`.replay`: clip → MuJoCo qpos/qvel.
 """

@@ -1,7 +1,7 @@
 """The typed motion clip every reader returns and every writer, replay and tracker takes.
 
 A :class:`MotionClip` is a SKEL motion: per-frame pose parameters ``poses`` (N, 46) in
-radians (SKEL DOF order, :data:`skel2mjcf.skeleton.DOF_NAMES`), the root translation
+radians (SKEL DOF order, :data:`skel2mjcf.skel.skeleton.DOF_NAMES`), the root translation
 ``trans`` (N, 3) in metres in the SKEL world frame (Y up, the body faces +Z, its left is
 +X; SKEL adds ``trans`` to every posed joint and vertex), shape ``betas`` (10,) or
 (N, 10), an optional gender and a frame rate. Clips are immutable: the arrays are
@@ -16,8 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from skel2mjcf.model import GENDERS
-from skel2mjcf.skeleton import NUM_BETAS, NUM_DOFS
+from skel2mjcf.skel.model import GENDERS
+from skel2mjcf.skel.skeleton import NUM_BETAS, NUM_DOFS
 from skel2mjcf.validation import InputError, finite_array
 
 
@@ -103,12 +103,6 @@ class MotionClip:
         """Frames ``start:stop`` as a new clip (same fps)."""
         betas = self.betas if self.betas.ndim == 1 else self.betas[start:stop]
         return self.replace(poses=self.poses[start:stop], trans=self.trans[start:stop], betas=betas)
-
-    def resampled(self, fps: float) -> MotionClip:
-        """This clip at another frame rate (see :func:`skel2mjcf.motion.resample.resample`)."""
-        from skel2mjcf.motion.resample import resample
-
-        return resample(self, fps)
 
     def allclose(self, other: MotionClip, atol: float = 1e-9) -> bool:
         """Same frames, fps, gender and shape, arrays equal within ``atol``."""

@@ -2,7 +2,7 @@
 
 The feet are the skin vertices whose largest skin weight belongs to a foot bone (talus,
 calcaneus, toes) of that side. Heights are the SKEL world Y coordinate above a floor at
-``y = floor``. Positions come from :class:`~skel2mjcf.reference.SkelReference` with pose
+``y = floor``. Positions come from :class:`~skel2mjcf.skel.forward.SkelReference` with pose
 correctives off (MuJoCo skins have none either).
 
 A **step** is a contiguous run of frames in which a foot's lowest vertex is within
@@ -19,10 +19,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from skel2mjcf.model import SkelModel
 from skel2mjcf.motion.clip import MotionClip
-from skel2mjcf.reference import SkelReference
-from skel2mjcf.skeleton import JOINT_NAMES
+from skel2mjcf.skel.forward import SkelReference
+from skel2mjcf.skel.model import SkelModel
+from skel2mjcf.skel.skeleton import JOINT_NAMES
 
 FOOT_JOINTS = {
     side: tuple(JOINT_NAMES.index(f"{bone}_{side}") for bone in ("talus", "calcn", "toes"))

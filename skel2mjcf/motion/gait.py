@@ -69,12 +69,12 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import least_squares
 
-from skel2mjcf.model import SkelModel
-from skel2mjcf.model_source import load_model
 from skel2mjcf.motion.clip import MotionClip
 from skel2mjcf.motion.contact import FOOT_JOINTS, contact_report, foot_vertices
-from skel2mjcf.reference import SkelReference
-from skel2mjcf.skeleton import DOF_NAMES, DOF_RANGES, JOINT_NAMES, NUM_BETAS, NUM_DOFS
+from skel2mjcf.skel.forward import SkelReference
+from skel2mjcf.skel.model import SkelModel
+from skel2mjcf.skel.skeleton import DOF_NAMES, DOF_RANGES, JOINT_NAMES, NUM_BETAS, NUM_DOFS
+from skel2mjcf.skel.source import load_model
 
 DOF = {name: k for k, name in enumerate(DOF_NAMES)}
 JOINT = {name: j for j, name in enumerate(JOINT_NAMES)}

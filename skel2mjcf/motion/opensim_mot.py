@@ -32,14 +32,14 @@ from pathlib import Path
 
 import numpy as np
 
-from skel2mjcf.model import SkelModel
-from skel2mjcf.model_source import load_model
 from skel2mjcf.motion.clip import MotionClip, MotionFileError, MotionFileWarning, clip_from_file
 from skel2mjcf.motion.opensim_table import is_uneven, read_table, rotations_in_degrees
 from skel2mjcf.motion.resample import resample_at
 from skel2mjcf.motion.world import z_up_to_y_up
-from skel2mjcf.reference import SkelReference
-from skel2mjcf.skeleton import DOF_NAMES, NUM_BETAS
+from skel2mjcf.skel.forward import SkelReference
+from skel2mjcf.skel.model import SkelModel
+from skel2mjcf.skel.skeleton import DOF_NAMES, NUM_BETAS
+from skel2mjcf.skel.source import load_model
 
 TRANS_COLUMNS = ("pelvis_tx", "pelvis_ty", "pelvis_tz")
 COORDINATES = DOF_NAMES + TRANS_COLUMNS

@@ -4,7 +4,7 @@ A SKEL motion file holds a mapping with ``poses`` (N, 46) radians, ``trans`` (N,
 metres, ``betas`` (10,) or (N, 10), often ``gender`` and sometimes a frame rate (``fps``,
 or AMASS's ``mocap_framerate`` / ``mocap_frame_rate``). Other keys (meshes, joints, fit
 losses) are ignored. Pickles are read with the project's restricted unpickler
-(:func:`skel2mjcf.model.safe_load_pickle`), which refuses anything but numpy arrays and
+(:func:`skel2mjcf.skel.model.safe_load_pickle`), which refuses anything but numpy arrays and
 builtins, so a hostile file cannot run code; ``.npz`` files are read without pickle.
 
 When a file gives no frame rate the clip is taken to be at 120 fps, the rate of most
@@ -23,10 +23,10 @@ from typing import Any
 
 import numpy as np
 
-from skel2mjcf.model import GENDERS, ModelFileError, SkelModel, safe_load_pickle
 from skel2mjcf.motion.clip import MotionClip, MotionFileError, MotionFileWarning, clip_from_file
 from skel2mjcf.motion.world import z_up_to_y_up
-from skel2mjcf.skeleton import NUM_BETAS, NUM_DOFS
+from skel2mjcf.skel.model import GENDERS, ModelFileError, SkelModel, safe_load_pickle
+from skel2mjcf.skel.skeleton import NUM_BETAS, NUM_DOFS
 
 #: Frame rate assumed when a file names none (AMASS's usual mocap rate), Hz.
 DEFAULT_FPS = 120.0

@@ -7,11 +7,11 @@ axes ``a_k = M_0·(z, x, y)`` of the model. Rotating the whole world by ``W`` is
 exactly a change of the pelvis angles and of ``trans``:
 
 * ``R_pelvis(q') = W · R_pelvis(q)``, solved by the reference's
-  :func:`skel2mjcf.reference.pelvis_angles`;
+  :func:`skel2mjcf.skel.forward.pelvis_angles`;
 * ``trans' = W·(J0 + trans) - J0``.
 
 Both need the model's pelvis axes and rest pelvis joint, which is why this conversion
-takes a model (the default is :func:`skel2mjcf.model_source.load_model`'s, i.e. the user's SKEL
+takes a model (the default is :func:`skel2mjcf.skel.source.load_model`'s, i.e. the user's SKEL
 files when ``SKEL2MJCF_MODEL_DIR`` is set, else the synthetic stand-in). Every other DOF
 is relative to its parent and does not change.
 """
@@ -20,11 +20,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from skel2mjcf.model import SkelModel
-from skel2mjcf.model_source import load_model
 from skel2mjcf.motion.clip import MotionClip
 from skel2mjcf.motion.resample import unwrap_pelvis
-from skel2mjcf.reference import SkelReference, pelvis_angles, pelvis_rotation
+from skel2mjcf.skel.forward import SkelReference, pelvis_angles, pelvis_rotation
+from skel2mjcf.skel.model import SkelModel
+from skel2mjcf.skel.source import load_model
 
 #: Rotation by -90° about X: maps a Z-up world (AMASS) to SKEL's Y-up world.
 Z_UP_TO_Y_UP = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 import trimesh
 
-from skel2mjcf.skeleton import JOINT_NAMES
+from skel2mjcf.skel.skeleton import JOINT_NAMES
 from skel2mjcf.synthetic.recipe import ACROSS, FINGERS, Body
 
 _Y = np.array([0.0, 1.0, 0.0])

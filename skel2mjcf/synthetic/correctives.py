@@ -20,9 +20,9 @@ from pathlib import Path
 
 import numpy as np
 
-from skel2mjcf.model import NUM_POSE_FEATURES, NUM_SKIN_VERTS, SkelModel
-from skel2mjcf.reference import SkelReference
-from skel2mjcf.skeleton import DOF_RANGES, JOINT_DOFS, NUM_DOFS, SMPL_CORRESP
+from skel2mjcf.skel.forward import SkelReference
+from skel2mjcf.skel.model import NUM_POSE_FEATURES, NUM_SKIN_VERTS, SkelModel
+from skel2mjcf.skel.skeleton import DOF_RANGES, JOINT_DOFS, NUM_DOFS, SMPL_CORRESP
 from skel2mjcf.synthetic import implicit
 from skel2mjcf.synthetic.recipe import Body
 

@@ -7,9 +7,9 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
-from skel2mjcf.model import GENDERS, SYNTHETIC_SOURCE, model_from_dict, write_model_file
-from skel2mjcf.reference import SkelReference
-from skel2mjcf.skeleton import NUM_BETAS
+from skel2mjcf.skel.forward import SkelReference
+from skel2mjcf.skel.model import GENDERS, SYNTHETIC_SOURCE, model_from_dict, write_model_file
+from skel2mjcf.skel.skeleton import NUM_BETAS
 from skel2mjcf.synthetic.model_dict import synthetic_model_dict
 
 

@@ -42,8 +42,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from skel2mjcf.reference import align_vectors, rest_bone_orientations
-from skel2mjcf.skeleton import (
+from skel2mjcf.skel.forward import align_vectors, rest_bone_orientations
+from skel2mjcf.skel.skeleton import (
     CHILDREN,
     DOF_AXIS_LOCAL,
     JOINT_DOFS,

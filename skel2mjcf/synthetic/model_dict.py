@@ -15,9 +15,9 @@ import functools
 import numpy as np
 import scipy.sparse
 
-from skel2mjcf.bundled import synthetic_correctives_path, synthetic_skin_path
-from skel2mjcf.model import GENDERS, SUPPORTED_VERSION, ModelFileError
-from skel2mjcf.skeleton import DOF_NAMES, JOINT_NAMES, NUM_JOINTS, PARENTS
+from skel2mjcf.io.bundled import synthetic_correctives_path, synthetic_skin_path
+from skel2mjcf.skel.model import GENDERS, SUPPORTED_VERSION, ModelFileError
+from skel2mjcf.skel.skeleton import DOF_NAMES, JOINT_NAMES, NUM_JOINTS, PARENTS
 from skel2mjcf.synthetic import bones, correctives, frames, recipe, regressor, shape, weights
 
 

@@ -52,8 +52,8 @@ def render_preview(
         import matplotlib.pyplot as plt
     except ImportError as exc:
         raise ImportError("render_preview needs matplotlib: pip install skel2mjcf[plot]") from exc
-    from skel2mjcf.model_source import load_model
-    from skel2mjcf.reference import SkelReference
+    from skel2mjcf.skel.forward import SkelReference
+    from skel2mjcf.skel.source import load_model
 
     columns = [("β = 0", (0.0,) * 10, "front"), ("β = 0", (0.0,) * 10, "side")]
     columns += [(label, beta, "front") for label, beta in PREVIEW_BETAS]

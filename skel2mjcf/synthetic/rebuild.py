@@ -16,8 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
-from skel2mjcf.bundled import synthetic_data_dir
-from skel2mjcf.model import GENDERS, SYNTHETIC_SOURCE, model_from_dict
+from skel2mjcf.io.bundled import synthetic_data_dir
+from skel2mjcf.skel.model import GENDERS, SYNTHETIC_SOURCE, model_from_dict
 from skel2mjcf.synthetic import correctives, meshing, recipe
 from skel2mjcf.synthetic.model_dict import build_model_dict, load_skin_mesh
 

@@ -23,7 +23,7 @@ import numpy as np
 import scipy.sparse
 import scipy.sparse.linalg
 
-from skel2mjcf.skeleton import DOF_NAMES, DOF_RANGES
+from skel2mjcf.skel.skeleton import DOF_NAMES, DOF_RANGES
 
 #: Least-squares weights relative to the ZMP error (m): a shift of 5 cm costs as much as
 #: 1 cm of ZMP error, a shift acceleration of 1 m/s² as much as 1 cm.
@@ -34,7 +34,7 @@ SIDES = ("r", "l")
 #: The bodies of a foot that touch the floor.
 FOOT = ("calcn", "toes")
 #: The leg DOFs the inverse kinematics moves, and its iterations and damping (m², rad²).
-LEG_DOFS = ("hip_flexion", "hip_adduction", "hip_rotation", "knee_angle", "ankle_angle",
+IK_LEG_DOFS = ("hip_flexion", "hip_adduction", "hip_rotation", "knee_angle", "ankle_angle",
             "subtalar_angle")  # fmt: skip
 IK_ITERATIONS = 8
 IK_DAMPING = 1e-6
@@ -119,14 +119,14 @@ def lateral_shift(
 
 class LegSolver:
     """Damped least-squares inverse kinematics of one leg (hip, knee, ankle, subtalar:
-    :data:`LEG_DOFS`, within the joint ranges) that brings its calcaneus body to a world
+    :data:`IK_LEG_DOFS`, within the joint ranges) that brings its calcaneus body to a world
     pose, the root and every other joint held; ``damping`` m², rad²."""
 
     def __init__(
         self, model: mujoco.MjModel, mapping, side: str, damping: float = IK_DAMPING
     ) -> None:
         self.damping = damping
-        dofs = [DOF_NAMES.index(f"{name}_{side}") for name in LEG_DOFS]
+        dofs = [DOF_NAMES.index(f"{name}_{side}") for name in IK_LEG_DOFS]
         self.model = model
         self.adr = mapping.hinge_adr[dofs]
         self.vel = np.array([model.joint(DOF_NAMES[k]).dofadr[0] for k in dofs])

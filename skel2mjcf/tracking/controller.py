@@ -17,7 +17,7 @@ Each control step, at the simulated state ``(q, v)``:
    simulation's own soft couplings need from the hinges and the root.
 3. **Contact forces.** The root rows of ``τ`` are the 6-D wrench the ground must supply.
    It is distributed over the current floor contacts (MuJoCo reports them from
-   ``CONTACT_HEIGHT`` away, without force until they touch) of the bodies the reference
+   ``CONTACT_GAP`` away, without force until they touch) of the bodies the reference
    has on the floor too (clearance below ``PLANTED_HEIGHT``, before the reference's
    lift out of the floor), by non-negative least
    squares on a 4-sided friction pyramid per contact (friction scaled by ``friction_margin`` < 1 to
@@ -45,7 +45,7 @@ Each control step, at the simulated state ``(q, v)``:
    ``M_ii·x_i``, whichever is stricter, so that the trunk, which moves the most mass, bends
    least); and the touching contact points' acceleration ``J·(a + x) + J̇·v``, which should
    stop their sliding (``-CONTACT_DAMPING·v_c``, per ``SLIP_ACCELERATION``). A contact
-   reported from ``CONTACT_HEIGHT`` away that does not touch yet gets no such row: holding
+   reported from ``CONTACT_GAP`` away that does not touch yet gets no such row: holding
    its point still would brake a landing heel above the floor, which then takes no load
    and leaves the push-off foot alone with the body's weight, its ankle saturating and
    its load rocking between toe corners step to step. The body balances
@@ -71,7 +71,7 @@ from skel2mjcf.tracking.reference import PLANTED_HEIGHT, ReferenceMotion
 #: when the contact forces are chosen.
 ROOT_TOLERANCE = 0.001
 #: Contacts are detected (without force) from this far above the floor (m).
-CONTACT_HEIGHT = 0.01
+CONTACT_GAP = 0.01
 #: Without residual (step 4): the acceleration changes that cost as much as a motor at full
 #: strength (root linear m/s², root angular rad/s², hinges rad/s², hinges by the
 #: generalized force of the change N·m), the acceleration of a supporting contact point

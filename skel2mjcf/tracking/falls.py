@@ -9,7 +9,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from skel2mjcf.skeleton import JOINT_NAMES
+from skel2mjcf.skel.skeleton import JOINT_NAMES
 
 #: A fall: pelvis or head height (MuJoCo z) below this fraction of its reference height.
 FALL_FRACTION = 0.5

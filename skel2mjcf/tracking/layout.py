@@ -15,7 +15,7 @@ import mujoco
 import numpy as np
 
 from skel2mjcf.mjcf.kinematic_tree import FREE_JOINT_NAME
-from skel2mjcf.skeleton import JOINT_NAMES
+from skel2mjcf.skel.skeleton import JOINT_NAMES
 
 
 @dataclass(frozen=True)

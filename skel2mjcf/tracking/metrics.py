@@ -42,7 +42,7 @@ import numpy as np
 from scipy.ndimage import uniform_filter1d
 
 from skel2mjcf.motion.contact import true_runs
-from skel2mjcf.skeleton import JOINT_NAMES
+from skel2mjcf.skel.skeleton import JOINT_NAMES
 from skel2mjcf.tracking.falls import PELVIS
 from skel2mjcf.tracking.tracker import TrackingResult
 

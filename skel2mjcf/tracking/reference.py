@@ -32,11 +32,11 @@ from skel2mjcf.mjcf.scene import geom_lowest_z, lowest_collision_z
 from skel2mjcf.motion import replay
 from skel2mjcf.motion.clip import MotionClip
 from skel2mjcf.motion.resample import unwrap_pelvis
-from skel2mjcf.skeleton import DOF_NAMES, DOF_RANGES, JOINT_NAMES
+from skel2mjcf.skel.skeleton import DOF_NAMES, DOF_RANGES, JOINT_NAMES
 from skel2mjcf.tracking.balance import (
     IK_DAMPING,
+    IK_LEG_DOFS,
     LATERAL_AXIS,
-    LEG_DOFS,
     OFFSET_IK_DAMPING,
     centre_of_mass,
     keep_feet,
@@ -48,7 +48,7 @@ from skel2mjcf.tracking.stance import PLANTED_HEIGHT, planted_stance
 
 MIN_FRAMES = 4
 #: SKEL DOF ids of the legs' hinges the balance shift re-solves.
-LEG_POSE_DOFS = [DOF_NAMES.index(f"{n}_{s}") for n in LEG_DOFS for s in ("r", "l")]
+LEG_POSE_DOFS = [DOF_NAMES.index(f"{n}_{s}") for n in IK_LEG_DOFS for s in ("r", "l")]
 #: Depth (m) below which a toe box counts as in the floor; the grid of toe angles and the
 #: bisection steps that find the toe angle putting it on the floor.
 TOE_TOLERANCE = 1e-4
@@ -245,7 +245,7 @@ def reference_motion(
     smoothing, balance or offset).
 
     This is the one reference pipeline of the package: the tracker and dm_control's
-    ``Track`` task (:mod:`skel2mjcf.dm_control.tasks.reference`) both follow it."""
+    ``Track`` task (:mod:`skel2mjcf.dm_control.tasks.trajectory`) both follow it."""
     fine = spline_clip(clip, dt)
     qpos = built.mapping.qpos_from_skel(fine.poses, fine.trans)
     toes = spline_clip(toes_on_floor(clip, built, model), dt) if out_of_floor else fine

@@ -20,9 +20,9 @@ import numpy as np
 
 from skel2mjcf.mjcf.scene import FLOOR_NAME
 from skel2mjcf.motion.clip import MotionClip
-from skel2mjcf.skeleton import JOINT_NAMES
+from skel2mjcf.skel.skeleton import FOOT_JOINTS, JOINT_NAMES
 from skel2mjcf.tracking.consistency import PASSES, root_correction, root_filter
-from skel2mjcf.tracking.controller import CONTACT_HEIGHT, Gains, TrackingController
+from skel2mjcf.tracking.controller import CONTACT_GAP, Gains, TrackingController
 from skel2mjcf.tracking.falls import diverged, fallen
 from skel2mjcf.tracking.layout import ModelLayout
 from skel2mjcf.tracking.planner import Planner, TrackingProblem
@@ -34,8 +34,8 @@ REFERENCE_STRIDE = 5
 #: 0.02 s, whose contacts let a light toe box sink ~1 cm under the body weight at push-off.
 FLOOR_SOLREF = (0.005, 1.0)
 #: SKEL bodies of each foot (their floor contacts count for foot skating).
-FOOT_BODIES = {side: tuple(JOINT_NAMES.index(f"{b}_{side}") for b in ("talus", "calcn", "toes"))
-               for side in ("r", "l")}  # fmt: skip
+FOOT_BODIES = {side: tuple(JOINT_NAMES.index(name) for name in names)
+               for side, names in FOOT_JOINTS.items()}  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -98,7 +98,7 @@ class TrackingResult:
 def scene_spec(built, toe_contact: bool = True) -> mujoco.MjSpec:
     """The built model's spec on a floor plane (z = 0, default friction).
 
-    The floor reports contacts from :data:`CONTACT_HEIGHT` away (its ``gap``: such contacts
+    The floor reports contacts from :data:`CONTACT_GAP` away (its ``gap``: such contacts
     exert no force until the geoms touch, MuJoCo ≥ 3.9 semantics), so that the controller
     can plan with a foot that is about to land or rests exactly on the floor; its contacts
     are stiffer than MuJoCo's default (:data:`FLOOR_SOLREF`). Without ``toe_contact`` the
@@ -110,7 +110,7 @@ def scene_spec(built, toe_contact: bool = True) -> mujoco.MjSpec:
     if floor is None:
         floor = spec.worldbody.add_geom(name=FLOOR_NAME, type=mujoco.mjtGeom.mjGEOM_PLANE,
                                         size=[0.0, 0.0, 0.05])  # fmt: skip
-    floor.gap = CONTACT_HEIGHT
+    floor.gap = CONTACT_GAP
     floor.priority = 1  # its contact parameters win over the body geoms'
     floor.solref = FLOOR_SOLREF
     if not toe_contact:

@@ -28,7 +28,7 @@ from dm_control.utils import rewards
 from skel2mjcf.dm_control.tasks.common import enable_walker_observables, head_height_at
 from skel2mjcf.dm_control.walker import SkelWalker
 from skel2mjcf.mjcf.assemble import stand_poses
-from skel2mjcf.skeleton import DOF_RANGES, JOINT_DOFS
+from skel2mjcf.skel.skeleton import DOF_RANGES, JOINT_DOFS
 
 #: Head height (fraction of standing) above which ``height`` is 1, and where it reaches 0.
 HEIGHT_FULL = 0.9

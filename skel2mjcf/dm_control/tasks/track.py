@@ -1,6 +1,6 @@
 """``Track``: follow a SKEL motion clip with a SKEL walker (motion imitation).
 
-The clip becomes a :class:`~skel2mjcf.dm_control.tasks.reference.ReferenceTrajectory` at
+The clip becomes a :class:`~skel2mjcf.dm_control.tasks.trajectory.ReferenceTrajectory` at
 the control rate. An episode starts on a reference frame (random, or the first) in the
 reference pose and velocity; control step ``k`` is compared with frame ``start + k``.
 
@@ -35,7 +35,7 @@ from dm_control.composer.observation import observable
 from dm_control.locomotion.arenas import floors
 
 from skel2mjcf.dm_control.tasks.common import enable_walker_observables
-from skel2mjcf.dm_control.tasks.reference import ReferenceTrajectory, reference_trajectory
+from skel2mjcf.dm_control.tasks.trajectory import ReferenceTrajectory, reference_trajectory
 from skel2mjcf.dm_control.walker import SkelWalker
 from skel2mjcf.motion import MotionClip
 

@@ -8,7 +8,7 @@ import warnings
 from collections.abc import Iterator
 from contextlib import contextmanager
 
-from skel2mjcf.model import MODEL_DIR_ENV
+from skel2mjcf.skel.model import MODEL_DIR_ENV
 
 
 def add_model_dir_argument(parser: argparse.ArgumentParser) -> None:
@@ -22,8 +22,8 @@ def add_model_dir_argument(parser: argparse.ArgumentParser) -> None:
 
 
 def add_batch_arguments(parser: argparse.ArgumentParser, jobs_default: int | None) -> None:
-    """The options of commands that run a batch of items (:mod:`skel2mjcf.batch`)."""
-    from skel2mjcf.batch import EXECUTORS, RAY_ADDRESS_ENV
+    """The options of commands that run a batch of items (:mod:`skel2mjcf.cli.batch`)."""
+    from skel2mjcf.cli.batch import EXECUTORS, RAY_ADDRESS_ENV
 
     group = parser.add_argument_group("batch")
     group.add_argument(
@@ -53,7 +53,7 @@ def add_batch_arguments(parser: argparse.ArgumentParser, jobs_default: int | Non
 
 def check_batch_arguments(args: argparse.Namespace) -> str | None:
     """The one-line problem with the batch options of ``args``, or None."""
-    from skel2mjcf.extras import missing
+    from skel2mjcf.cli.extras import missing
 
     if args.jobs is not None and args.jobs < 1:
         return f"--jobs must be at least 1, got {args.jobs}"

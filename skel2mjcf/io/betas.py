@@ -27,7 +27,7 @@ from typing import BinaryIO
 
 import numpy as np
 
-from skel2mjcf.skeleton import NUM_BETAS
+from skel2mjcf.skel.skeleton import NUM_BETAS
 from skel2mjcf.validation import InputError
 
 TEXT_SUFFIXES = (".txt", ".csv", ".dat")

@@ -9,13 +9,13 @@ built with motor actuators, put on a floor and driven to follow the clip
 per frame) and the simulated motion as a SKEL clip, ``simulated.npz`` (for ``skel2mjcf
 export``), with ``--plot`` a PNG of the errors and ground forces over time,
 with ``--video`` an mp4 (or PNG frames). Each run's folder is written atomically
-(:func:`skel2mjcf.outputs.atomic_folder`); clips whose names collide get distinct folders.
+(:func:`skel2mjcf.io.outputs.atomic_folder`); clips whose names collide get distinct folders.
 The results are in place before the pictures are drawn (the video in a child process, so
 that even a crashing GL driver cannot take them): a picture that fails is recorded in
 ``report.json`` (``plot_error``, ``video_error``) and the run still counts as done.
-``--video`` picks an OpenGL backend before any work (:func:`skel2mjcf.render.check_gl_backend`)
+``--video`` picks an OpenGL backend before any work (:func:`skel2mjcf.viz.render.check_gl_backend`)
 and without one ends with status 3.
-The runs go through :func:`skel2mjcf.batch.run_batch` (``--jobs``, ``--executor``,
+The runs go through :func:`skel2mjcf.cli.batch.run_batch` (``--jobs``, ``--executor``,
 ``--resume``, ``--retries``), one progress line per run and per simulated second, then
 the table of runs done, skipped, retried and failed and the tracking summary (success
 rate, mean joint error, real-time factor: :mod:`.summary`) of the runs done or skipped.
@@ -37,29 +37,29 @@ from pathlib import Path
 
 import numpy as np
 
-from skel2mjcf.batch import Outcome, exit_status, format_table, run_batch
-from skel2mjcf.betas_io import load_betas
-from skel2mjcf.bundled import demo_walk_path
-from skel2mjcf.cli_args import add_batch_arguments, add_model_dir_argument, check_batch_arguments
-from skel2mjcf.convert.command import add_conversion_arguments, options_from_args
+from skel2mjcf.cli.args import add_batch_arguments, add_model_dir_argument, check_batch_arguments
+from skel2mjcf.cli.batch import Outcome, exit_status, format_table, run_batch
+from skel2mjcf.cli.convert import add_conversion_arguments, options_from_args
+from skel2mjcf.cli.extras import missing
+from skel2mjcf.cli.status import EXIT_BAD_INPUT, EXIT_NO_GL
 from skel2mjcf.convert.pipeline import ConversionOptions, load_clip_for_tracking
-from skel2mjcf.extras import missing
-from skel2mjcf.model import GENDERS
-from skel2mjcf.model_source import load_model
+from skel2mjcf.io.betas import load_betas
+from skel2mjcf.io.bundled import demo_walk_path
+from skel2mjcf.io.outputs import atomic_folder, is_complete, unique_names
 from skel2mjcf.motion import MotionClip, write_skel_motion
-from skel2mjcf.outputs import atomic_folder, is_complete, unique_names
-from skel2mjcf.render import EXIT_NO_GL, RenderUnavailable, check_gl_backend
+from skel2mjcf.skel.model import GENDERS
+from skel2mjcf.skel.source import load_model
 from skel2mjcf.tracking.controller import Gains
 from skel2mjcf.tracking.inputs import ClipListError, find_clips
 from skel2mjcf.tracking.lqr import LqrSettings
 from skel2mjcf.tracking.lqr_planner import LqrPlanner
 from skel2mjcf.tracking.planner import Planner
-from skel2mjcf.tracking.video import SceneFactory, write_video_in_child
 from skel2mjcf.validation import InputError
+from skel2mjcf.viz.render import RenderUnavailable, check_gl_backend
+from skel2mjcf.viz.video import SceneFactory, write_video_in_child
 
 DEMO_CLIP = demo_walk_path()
 MODES = {True: "residual", False: "no_residual"}
-EXIT_BAD_INPUT = 2
 #: ``--planner`` name -> the planner made from the parsed options.
 PLANNERS = {"lqr": lambda args: LqrPlanner(LqrSettings(threads=args.threads))}
 
@@ -242,11 +242,11 @@ def make_jobs(args: argparse.Namespace) -> list[Job]:
 @lru_cache(maxsize=4)
 def _built(betas: tuple[float, ...], gender: str, model_dir: str | None,
            strength: float | None, visuals: bool, mass: float | None = None):  # fmt: skip
-    from skel2mjcf.mjcf import build
+    from skel2mjcf.mjcf import build_from_model
 
     model = load_model(model_dir, gender)
-    return build(np.array(betas), model=model, strength=strength, skin=visuals, bones=visuals,
-                 mass=mass)  # fmt: skip
+    return build_from_model(np.array(betas), model=model, strength=strength, skin=visuals,
+                            bones=visuals, mass=mass)  # fmt: skip
 
 
 def _print_now(line: str) -> None:
@@ -307,7 +307,7 @@ def _video_scene(betas: tuple[float, ...], gender: str, model_dir: str | None,
                  strength: float | None, mass: float | None, toe_contact: bool):  # fmt: skip
     """The tracking scene of a run's body with skin and bones, and the skin's correctives:
     what the video draws, made in the video's own process (:func:`write_video_in_child`)."""
-    from skel2mjcf.corrective_skin import CorrectiveSkin
+    from skel2mjcf.mjcf.corrective_skin import CorrectiveSkin
     from skel2mjcf.tracking.tracker import scene_model
 
     built = _built(betas, gender, model_dir, strength, True, mass)
@@ -318,7 +318,7 @@ def _video_scene(betas: tuple[float, ...], gender: str, model_dir: str | None,
 def _add_pictures(job: Job, out: Path, report: dict, result, scene: SceneFactory) -> None:
     """Replace the finished folder ``out`` by a copy with the plot and the video the job
     asks for, and its report saying where they are or why they are not."""
-    from skel2mjcf.tracking.plot import plot_reports
+    from skel2mjcf.viz.tracking_plot import plot_reports
 
     with atomic_folder(out, force=True) as tmp:
         shutil.copytree(out, tmp, dirs_exist_ok=True)
@@ -380,9 +380,9 @@ def _progress(job: Job, outcome: Outcome) -> str:
 
 def run(args: argparse.Namespace) -> int:
     """Run the ``track`` command; returns the exit status (0, 1 when some runs failed, 2 on
-    bad input, :data:`~skel2mjcf.render.EXIT_NO_GL` for ``--video`` without OpenGL).
+    bad input, :data:`~skel2mjcf.cli.status.EXIT_NO_GL` for ``--video`` without OpenGL).
 
-    Raises :class:`skel2mjcf.batch.Interrupted` on SIGINT/SIGTERM (the CLI reports it)."""
+    Raises :class:`skel2mjcf.cli.batch.Interrupted` on SIGINT/SIGTERM (the CLI reports it)."""
     try:
         jobs = make_jobs(args)
     except InputError as exc:
@@ -421,7 +421,7 @@ def run(args: argparse.Namespace) -> int:
 
 def _plot_demo(reports: dict[str, dict], path: Path) -> None:
     """The demo's plot of both modes together; a failure is one line on stderr."""
-    from skel2mjcf.tracking.plot import plot_reports
+    from skel2mjcf.viz.tracking_plot import plot_reports
 
     try:
         print(f"wrote {plot_reports(reports, path)}")

@@ -15,21 +15,22 @@ import os
 import sys
 from collections.abc import Sequence
 
-from skel2mjcf import __version__
+from skel2mjcf.cli.status import EXIT_BAD_INPUT, EXIT_BROKEN_PIPE
+from skel2mjcf.version import __version__
 
 #: Subcommand name -> (module, one-line help).
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "convert": (
-        "skel2mjcf.convert.command",
+        "skel2mjcf.cli.convert",
         "fit an OpenSim motion (.mot/.sto + .osim) to SKEL and write a SKEL clip",
     ),
     "export": (
-        "skel2mjcf.export_command",
+        "skel2mjcf.cli.export",
         "one mesh file per frame of a motion: SKEL's skin posed through MuJoCo",
     ),
-    "render": ("skel2mjcf.render_command", "PNG pictures of a generated body in given poses"),
+    "render": ("skel2mjcf.cli.render", "PNG pictures of a generated body in given poses"),
     "track": (
-        "skel2mjcf.tracking.command",
+        "skel2mjcf.cli.track",
         "track a SKEL motion clip with physics and write report.json",
     ),
 }
@@ -61,7 +62,7 @@ def _main_parser() -> argparse.ArgumentParser:
         help="write the synthetic stand-in model files (skel_male.pkl, skel_female.pkl and "
         ".obj meshes) to DIR and exit",
     )
-    from skel2mjcf import generate
+    from skel2mjcf.cli import generate
 
     generate.add_arguments(parser)
     return parser
@@ -74,7 +75,7 @@ def _write_synthetic(directory: str) -> int:
         written = write_synthetic_files(directory)
     except OSError as exc:
         print(f"skel2mjcf: error: --write-synthetic {directory}: {exc}", file=sys.stderr)
-        return 2
+        return EXIT_BAD_INPUT
     for path in written:
         print(f"wrote {path}")
     return 0
@@ -86,7 +87,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     SIGINT / SIGTERM stop any running batch (no worker is left) and end the command with one
     line and status 130 / 143; a closed stdout (``| head``) ends it quietly with status 141.
     """
-    from skel2mjcf.batch import Interrupted, handle_interrupts, report_interrupt
+    from skel2mjcf.cli.batch import Interrupted, handle_interrupts, report_interrupt
 
     try:
         with handle_interrupts():
@@ -98,11 +99,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_BROKEN_PIPE
 
 
-EXIT_BROKEN_PIPE = 128 + 13  # as if killed by SIGPIPE, the shell convention
-
-
 def console_main() -> None:
-    """The ``skel2mjcf`` console script (and ``python -m skel2mjcf.cli``): :func:`main`,
+    """The ``skel2mjcf`` console script (and ``python -m skel2mjcf.cli.main``): :func:`main`,
     then exit with its status.
 
     After a Ray run the process ends without interpreter teardown, once its output is
@@ -138,7 +136,7 @@ def _dispatch(argv: list[str]) -> int:
     args = _main_parser().parse_args(argv)
     if args.write_synthetic:
         return _write_synthetic(args.write_synthetic)
-    from skel2mjcf import generate
+    from skel2mjcf.cli import generate
 
     return int(generate.run(args) or 0)
 

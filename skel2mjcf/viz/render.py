@@ -25,8 +25,8 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from skel2mjcf.corrective_skin import CorrectiveSkin
 from skel2mjcf.mjcf.assemble import BONE_GROUP, SKIN_GROUP
+from skel2mjcf.mjcf.corrective_skin import CorrectiveSkin
 
 #: View name -> (azimuth, elevation) of MuJoCo's free camera, degrees.
 VIEWS: dict[str, tuple[float, float]] = {"front": (90.0, -8.0), "side": (0.0, -8.0)}
@@ -37,7 +37,6 @@ HEADLIGHT_AMBIENT, HEADLIGHT_DIFFUSE = 0.45, 0.65
 #: Offscreen backends tried, in this order, on Linux when MUJOCO_GL is unset.
 OFFSCREEN_BACKENDS = ("egl", "osmesa")
 DISPLAY_VARIABLES = ("DISPLAY", "WAYLAND_DISPLAY")
-EXIT_NO_GL = 3  # the exit status of a command that needs OpenGL and finds no backend
 PROBE_TIMEOUT_S = 60.0
 _INSTALL_HINT = (
     "install Mesa's EGL (Debian: libegl1 libgl1-mesa-dri) or OSMesa (libosmesa6), or set MUJOCO_GL"

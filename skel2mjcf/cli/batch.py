@@ -14,7 +14,7 @@ The rules every executor follows:
   (:data:`THREAD_ENV` set before the worker imports numpy, and ``threadpoolctl`` inside it
   when installed), so ``--jobs N`` uses N cores, not N times the BLAS threads.
 - **Resume.** With ``resume=True`` an item whose output folder is complete
-  (:func:`skel2mjcf.outputs.is_complete`) is skipped.
+  (:func:`skel2mjcf.io.outputs.is_complete`) is skipped.
 - **Retries.** An item whose ``work`` raises is run again, up to ``retries`` more times;
   then it is reported failed and the others go on.
 - **Interrupts.** :func:`handle_interrupts` turns SIGINT and SIGTERM into
@@ -33,7 +33,6 @@ import os
 import shutil
 import signal
 import sys
-import threading
 import time
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
@@ -43,8 +42,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from skel2mjcf.extras import missing
-from skel2mjcf.outputs import is_complete
+from skel2mjcf.cli.extras import missing
+from skel2mjcf.cli.status import EXIT_FAILED, EXIT_OK
+from skel2mjcf.io.outputs import is_complete
+from skel2mjcf.processes import THREAD_ENV, child_start
 
 EXECUTORS = ("local", "ray")
 RAY_ADDRESS_ENV = "RAY_ADDRESS"
@@ -52,18 +53,6 @@ RAY_ADDRESS_ENV = "RAY_ADDRESS"
 #: process's own handling (it prints a stack trace and aborts, exit status 134 not 143).
 RAY_NO_SIGNAL_HANDLER_ENV = "RAY_DISABLE_FAILURE_SIGNAL_HANDLER"
 STOP_GRACE_S = 5.0  # how long stopped workers get to clean up before SIGKILL
-#: The environment that pins BLAS / OpenMP to one thread, set before numpy loads.
-THREAD_ENV = {
-    name: "1"
-    for name in (
-        "OMP_NUM_THREADS",
-        "OPENBLAS_NUM_THREADS",
-        "MKL_NUM_THREADS",
-        "BLIS_NUM_THREADS",
-        "VECLIB_MAXIMUM_THREADS",
-        "NUMEXPR_NUM_THREADS",
-    )
-}
 
 
 class Interrupted(BaseException):
@@ -213,7 +202,7 @@ def run_batch(
 ) -> list[Outcome]:
     """Run ``work`` (a picklable top-level function) on every item; returns the outcomes
     in item order. ``outputs[i]`` is the folder item ``i`` writes (atomically, see
-    :func:`skel2mjcf.outputs.atomic_folder`): used by ``resume`` and to clean up after an
+    :func:`skel2mjcf.io.outputs.atomic_folder`): used by ``resume`` and to clean up after an
     interrupt. ``describe(outcome)`` is the progress text of a finished item (done or
     failed). Raises :class:`Interrupted` after stopping the workers."""
     if executor not in EXECUTORS:
@@ -271,28 +260,6 @@ def _run_here(work, items, outcomes, todo, retries, progress) -> None:
     for index in todo:
         while _record(outcomes[index], _attempt(work, items[index]), retries, progress):
             pass
-
-
-@contextmanager
-def child_start() -> Iterator[None]:
-    """While child processes (workers, a video's renderer) start, for them to inherit:
-    :data:`THREAD_ENV` in ``os.environ``, and SIGINT ignored (from the main thread), so that
-    a Ctrl-C, which the terminal sends to every process of the group, reaches only this
-    process (which then stops its children), even while a child is still importing."""
-    saved = {k: os.environ.get(k) for k in THREAD_ENV}
-    os.environ.update(THREAD_ENV)
-    main_thread = threading.current_thread() is threading.main_thread()
-    sigint = signal.signal(signal.SIGINT, signal.SIG_IGN) if main_thread else None
-    try:
-        yield
-    finally:
-        if main_thread:
-            signal.signal(signal.SIGINT, sigint)
-        for key, value in saved.items():
-            if value is None:
-                os.environ.pop(key, None)
-            else:
-                os.environ[key] = value
 
 
 def _stop_pool(pool: ProcessPoolExecutor) -> None:
@@ -499,7 +466,7 @@ def format_table(outcomes: Sequence[Outcome]) -> str:
 
 def exit_status(outcomes: Sequence[Outcome]) -> int:
     """0 when every item is done or skipped, 1 when some failed."""
-    return 1 if any(o.status == "failed" for o in outcomes) else 0
+    return EXIT_FAILED if any(o.status == "failed" for o in outcomes) else EXIT_OK
 
 
 def report_interrupt(exc: Interrupted, prog: str) -> int:

@@ -1,6 +1,6 @@
 """Choose the body model: the user's SKEL files or, without them, the synthetic stand-in.
 
-This is the one place that knows both sources, so that the loader (:mod:`skel2mjcf.model`)
+This is the one place that knows both sources, so that the loader (:mod:`skel2mjcf.skel.model`)
 never imports the stand-in's recipe (which itself uses the reference and the loader).
 """
 
@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import os
 
-from skel2mjcf.model import (
+from skel2mjcf.skel.model import (
     MODEL_DIR_ENV,
     SYNTHETIC_SOURCE,
     SkelModel,

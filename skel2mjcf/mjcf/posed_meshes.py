@@ -36,7 +36,7 @@ class PosedMeshes:
         self._blended = skins.get(BLENDED_SKIN_NAME) if split is not None else None
         self.has_skin = self._skin is not None
         self.has_bones = split is not None
-        self.num_bone_verts = built.model.num_skel_verts
+        self.num_bone_verts = built.skel_model.num_skel_verts
         self._rigid = []
         if split is not None:
             for joint, ids in split.rigid.items():

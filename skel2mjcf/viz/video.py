@@ -4,7 +4,7 @@ Frames are rendered with ``mujoco.Renderer`` from a camera that follows the pelv
 body's right side, at the clip's frame rate (at most :data:`MAX_FPS`), brightly lit on a
 light background. They are written as an mp4 when ``imageio`` and ``imageio-ffmpeg`` (the
 ``video`` extra) are installed, else as numbered PNG files
-(:func:`skel2mjcf.render.save_png`) in a folder, and the caller is told which.
+(:func:`skel2mjcf.viz.render.save_png`) in a folder, and the caller is told which.
 :func:`write_video_in_child` renders in a child process, so that a renderer that crashes
 (a segfault in the GL driver) is an error here, not the end of this process.
 """
@@ -20,9 +20,9 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from skel2mjcf.batch import child_start
-from skel2mjcf.corrective_skin import CorrectiveSkin
-from skel2mjcf.render import (
+from skel2mjcf.mjcf.corrective_skin import CorrectiveSkin
+from skel2mjcf.processes import child_start
+from skel2mjcf.viz.render import (
     exit_description,
     light_for_pictures,
     offscreen_renderer,
@@ -107,7 +107,7 @@ def write_video_in_child(
     make_scene: SceneFactory, qpos: np.ndarray, fps: float, path: str | Path
 ) -> Path:
     """:func:`write_video` of ``make_scene()`` in a spawned child process (a fresh
-    interpreter: it inherits MUJOCO_GL, see :func:`skel2mjcf.render.check_gl_backend`).
+    interpreter: it inherits MUJOCO_GL, see :func:`skel2mjcf.viz.render.check_gl_backend`).
     ``make_scene`` must be picklable (a top-level function or a ``functools.partial`` of
     one). Returns what was written; raises :class:`VideoFailed` when the renderer raised or
     its process died, leaving nothing at ``path``. The child is stopped when this call is

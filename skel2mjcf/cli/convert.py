@@ -14,16 +14,15 @@ import os
 import sys
 from pathlib import Path
 
-from skel2mjcf.betas_io import BetasError, load_betas
-from skel2mjcf.cli_args import add_model_dir_argument
+from skel2mjcf.cli.args import add_model_dir_argument
+from skel2mjcf.cli.status import EXIT_BAD_INPUT
 from skel2mjcf.convert.pipeline import ConversionOptions, convert_motion
 from skel2mjcf.convert.postprocess import DEFAULT_CUTOFF_HZ
-from skel2mjcf.model import GENDERS, ModelFileError
+from skel2mjcf.io.betas import BetasError, load_betas
 from skel2mjcf.motion.clip import MotionFileError
 from skel2mjcf.motion.skel_pickle import write_skel_motion
+from skel2mjcf.skel.model import GENDERS, ModelFileError
 from skel2mjcf.validation import InputError
-
-EXIT_BAD_INPUT = 2
 
 
 def add_conversion_arguments(parser: argparse.ArgumentParser, *, body: bool = True) -> None:

@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 import scipy.sparse
 
-from skel2mjcf.skeleton import DOF_NAMES, JOINT_NAMES, NUM_BETAS, NUM_JOINTS, first_children
+from skel2mjcf.skel.skeleton import DOF_NAMES, JOINT_NAMES, NUM_BETAS, NUM_JOINTS, first_children
 from skel2mjcf.validation import InputError
 
 SUPPORTED_VERSION = "1.1.1"

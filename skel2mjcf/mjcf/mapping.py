@@ -27,8 +27,8 @@ from scipy.spatial.transform import Rotation
 
 from skel2mjcf.mjcf.couplings import CoupledSlide
 from skel2mjcf.mjcf.kinematic_tree import FREE_JOINT_NAME, SKEL_TO_MUJOCO, hinge_scales
-from skel2mjcf.reference import pelvis_angles, pelvis_rotation
-from skel2mjcf.skeleton import DOF_NAMES, JOINT_DOFS, JOINT_NAMES, NUM_DOFS
+from skel2mjcf.skel.forward import pelvis_angles, pelvis_rotation
+from skel2mjcf.skel.skeleton import DOF_NAMES, JOINT_DOFS, JOINT_NAMES, NUM_DOFS
 from skel2mjcf.validation import finite_batch
 
 _PELVIS_DOFS = JOINT_DOFS[0]

@@ -8,7 +8,7 @@ in order, is a β component (up to 10; fewer are zero-padded with a warning)::
     s02,male,0.5,0,0
 
 A ``.csv`` file whose header has no ``name`` column is a plain β table instead
-(:func:`skel2mjcf.betas_io.load_betas`).
+(:func:`skel2mjcf.io.betas.load_betas`).
 """
 
 from __future__ import annotations
@@ -19,9 +19,9 @@ from pathlib import Path
 
 import numpy as np
 
-from skel2mjcf.betas_io import BetasError, validate_betas
-from skel2mjcf.model import GENDERS
-from skel2mjcf.outputs import check_name
+from skel2mjcf.io.betas import BetasError, validate_betas
+from skel2mjcf.io.outputs import check_name
+from skel2mjcf.skel.model import GENDERS
 
 
 @dataclass(frozen=True)

@@ -13,7 +13,7 @@ module compares, in the MuJoCo world frame (``SKEL_TO_MUJOCO ·`` SKEL world):
 - bone vertices: the rigid bone meshes as MuJoCo places them (``geom_xpos/xmat`` and the
   compiled ``mesh_vert``) and the blended-bone skin, vs the reference's ``skel_verts``;
 - the display skin: MuJoCo's skin with each pose's corrected bind vertices written into
-  ``skin_vert`` (:mod:`skel2mjcf.corrective_skin`) vs the reference skin with correctives
+  ``skin_vert`` (:mod:`skel2mjcf.mjcf.corrective_skin`) vs the reference skin with correctives
   on, i.e. SKEL's own skin;
 - for information, the reference skin with correctives on vs MuJoCo's plain skin (exactly
   zero only when the model's ``posedirs`` are zero);
@@ -28,11 +28,11 @@ from dataclasses import asdict, dataclass, field
 import mujoco
 import numpy as np
 
-from skel2mjcf.corrective_skin import CorrectiveSkin
+from skel2mjcf.mjcf.corrective_skin import CorrectiveSkin
 from skel2mjcf.mjcf.kinematic_tree import SKEL_TO_MUJOCO
-from skel2mjcf.posed_meshes import PosedMeshes
-from skel2mjcf.reference import SkelReference
-from skel2mjcf.skeleton import DOF_RANGES, JOINT_NAMES, NUM_DOFS
+from skel2mjcf.mjcf.posed_meshes import PosedMeshes
+from skel2mjcf.skel.forward import SkelReference
+from skel2mjcf.skel.skeleton import DOF_RANGES, JOINT_NAMES, NUM_DOFS
 
 #: Targets: joints (m), orientations (rad), skin and rigid bones (m, float32 storage),
 #: coupling fits (m), round trip (rad / m).
@@ -58,7 +58,7 @@ class MatchReport:
     skin / no bones; ``corrective_skin_m`` is the reference skin *with* pose correctives
     against MuJoCo's plain skin (information only; 0 when ``posedirs_zero``);
     ``display_skin_m`` MuJoCo's skin with the corrective bind vertices of
-    :class:`~skel2mjcf.corrective_skin.CorrectiveSkin` against the reference with correctives.
+    :class:`~skel2mjcf.mjcf.corrective_skin.CorrectiveSkin` against the reference with correctives.
     """
 
     model_source: str
@@ -207,7 +207,7 @@ def match_report(
     poses, trans = random_poses(n_poses, seed, with_trans=free)
     if not free:
         trans = np.tile(mapping.fixed_trans, (n_poses, 1))
-    ref = SkelReference(built.model)
+    ref = SkelReference(built.skel_model)
     has_bones = built.bone_split is not None
     out = ref.forward(poses, built.betas, trans, pose_correctives=False, skeleton_mesh=has_bones)
     corrective = ref.forward(poses, built.betas, trans, skeleton_mesh=False).skin_verts
@@ -247,7 +247,7 @@ def match_report(
     back_poses, back_trans = mapping.skel_from_qpos(qpos)
     has_skin = meshes.has_skin
     report = MatchReport(
-        model_source=built.model.source,
+        model_source=built.skel_model.source,
         gender=built.gender,
         betas=[float(v) for v in built.betas],
         root=mapping.root,
@@ -260,7 +260,7 @@ def match_report(
         blended_bone_vertex_m=float(errors["blended"]) if len(meshes.blended_ids) else None,
         corrective_skin_m=float(errors["corr"]) if has_skin else None,
         display_skin_m=float(errors["display"]) if has_skin else None,
-        posedirs_zero=not np.any(built.model.posedirs),
+        posedirs_zero=not np.any(built.skel_model.posedirs),
         coupling_fit_m={fit.slide.name: fit.max_error for fit in built.couplings},
         roundtrip_pose_rad=float(np.abs(back_poses - poses).max()),
         roundtrip_trans_m=float(np.abs(back_trans - trans).max()),

@@ -12,8 +12,9 @@ from pathlib import Path
 
 import numpy as np
 
-from skel2mjcf.cli_args import add_model_dir_argument
-from skel2mjcf.skeleton import DOF_NAMES, DOF_RANGES
+from skel2mjcf.cli.args import add_model_dir_argument
+from skel2mjcf.cli.status import EXIT_BAD_INPUT, EXIT_NO_GL
+from skel2mjcf.skel.skeleton import DOF_NAMES, DOF_RANGES
 
 #: Built-in poses by SKEL DOF name (radians; clipped to the joint ranges).
 PRESET_POSES: dict[str, dict[str, float]] = {
@@ -74,16 +75,15 @@ def _poses(args: argparse.Namespace) -> tuple[list[str], np.ndarray]:
 
 def run(args: argparse.Namespace) -> int:
     """Build the body, pose it, render each pose and write the PNGs; returns the exit status
-    (0, 2 on bad input, :data:`~skel2mjcf.render.EXIT_NO_GL` when no OpenGL backend renders)."""
+    (0, 2 on bad input, :data:`~skel2mjcf.cli.status.EXIT_NO_GL` when no OpenGL backend renders)."""
     import sys
 
-    from skel2mjcf.betas_io import BetasError, load_betas
-    from skel2mjcf.corrective_skin import CorrectiveSkin
-    from skel2mjcf.mjcf import build
-    from skel2mjcf.model import ModelFileError
-    from skel2mjcf.model_source import load_model
-    from skel2mjcf.render import (
-        EXIT_NO_GL,
+    from skel2mjcf.io.betas import BetasError, load_betas
+    from skel2mjcf.mjcf import build_from_model
+    from skel2mjcf.mjcf.corrective_skin import CorrectiveSkin
+    from skel2mjcf.skel.model import ModelFileError
+    from skel2mjcf.skel.source import load_model
+    from skel2mjcf.viz.render import (
         RenderUnavailable,
         check_gl_backend,
         render_qpos,
@@ -103,7 +103,7 @@ def run(args: argparse.Namespace) -> int:
         names, poses = _poses(args)
         check_gl_backend()  # before the work: without OpenGL there is nothing to draw
         model = load_model(args.model_dir, args.gender)
-        built = build(betas, model=model, collision=None, actuators="none")
+        built = build_from_model(betas, model=model, collision=None, actuators="none")
         qpos = built.mapping.qpos_from_skel(poses, np.zeros((len(poses), 3)))
         views = [v.strip() for v in args.views.split(",") if v.strip()]
         compiled = built.compile()
@@ -111,7 +111,7 @@ def run(args: argparse.Namespace) -> int:
                              height=height, skin=CorrectiveSkin(built, compiled))  # fmt: skip
     except (BetasError, ModelFileError, ValueError, OSError) as exc:
         print(f"skel2mjcf render: error: {exc}", file=sys.stderr)
-        return 2
+        return EXIT_BAD_INPUT
     except RenderUnavailable as exc:
         print(f"skel2mjcf render: {exc}", file=sys.stderr)
         return EXIT_NO_GL

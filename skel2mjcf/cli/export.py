@@ -2,12 +2,12 @@
 
 The clip (a SKEL ``.npz``/``.pkl`` motion, an OpenSim ``.mot``, or the ``simulated.npz``
 a ``skel2mjcf track`` run writes) is posed through MuJoCo with the corrective-exact skin
-(:mod:`skel2mjcf.export`): ``OUT/skin_00000.obj`` ... in SKEL's vertex order, SKEL world
+(:mod:`skel2mjcf.io.motion_meshes`): ``OUT/skin_00000.obj`` ... in SKEL's vertex order, SKEL world
 frame (Y up), metres; with ``--bones`` also ``OUT/bones_00000.obj`` ... (the posed
 skeleton mesh). The body has the clip's β unless ``--betas`` gives one.
 
 Frames: ``--every N`` keeps every N-th frame, ``--fps F`` every n-th for about F frames per
-second (:func:`~skel2mjcf.export.frame_step`: the clip's own frames, never interpolated).
+second (:func:`~skel2mjcf.io.motion_meshes.frame_step`: the clip's own frames, never interpolated).
 By default a clip of at most :data:`MAX_FULL_RATE_FPS` fps is written whole and a faster
 one (a ``track`` run's ``simulated.npz`` holds every 2 ms step: 500 fps) at about
 :data:`DEFAULT_FPS`. Before the rest is written the command prints how many frames it
@@ -22,11 +22,11 @@ from collections.abc import Callable
 
 import numpy as np
 
-from skel2mjcf.cli_args import add_model_dir_argument
-from skel2mjcf.export import MESH_FORMATS, frame_step
+from skel2mjcf.cli.args import add_model_dir_argument
+from skel2mjcf.cli.status import EXIT_BAD_INPUT
+from skel2mjcf.io.motion_meshes import MESH_FORMATS, frame_step
 from skel2mjcf.validation import InputError
 
-EXIT_BAD_INPUT = 2
 #: Progress lines per export (about every 10 % of the frames).
 _PROGRESS_STEPS = 10
 #: Clips up to this rate (Hz) are exported whole by default: motion capture rates.
@@ -100,7 +100,7 @@ def _frames_line(args: argparse.Namespace, n_frames: int, clip_fps: float, step:
 
 
 def _progress_printer(n_frames: int) -> Callable[[int, int, int], None]:
-    """``progress(done, total, written)`` for :func:`~skel2mjcf.export.export_motion` of
+    """``progress(done, total, written)`` for :func:`~skel2mjcf.io.motion_meshes.export_motion` of
     ``n_frames``: the estimated size after the first frame, then a line about every 10 % of
     the frames."""
     every = max(1, n_frames // _PROGRESS_STEPS)
@@ -117,12 +117,12 @@ def _progress_printer(n_frames: int) -> Callable[[int, int, int], None]:
 
 def run(args: argparse.Namespace) -> int:
     """Read the clip, build the body, pose the kept frames through MuJoCo, write the meshes."""
-    from skel2mjcf.betas_io import BetasError, load_betas
-    from skel2mjcf.export import export_motion
-    from skel2mjcf.mjcf import build
-    from skel2mjcf.model import ModelFileError
-    from skel2mjcf.model_source import load_model
+    from skel2mjcf.io.betas import BetasError, load_betas
+    from skel2mjcf.io.motion_meshes import export_motion
+    from skel2mjcf.mjcf import build_from_model
     from skel2mjcf.motion import MotionFileError, read_motion
+    from skel2mjcf.skel.model import ModelFileError
+    from skel2mjcf.skel.source import load_model
 
     try:
         clip = read_motion(args.clip)
@@ -130,7 +130,7 @@ def run(args: argparse.Namespace) -> int:
         betas = load_betas(args.betas)[0] if args.betas else np.asarray(clip.subject_betas)
         gender = args.gender or clip.gender or "male"
         model = load_model(args.model_dir, gender)
-        built = build(betas, model=model, root="free", bones=args.bones,
+        built = build_from_model(betas, model=model, root="free", bones=args.bones,
                       collision=None, actuators="none")  # fmt: skip
     except (BetasError, MotionFileError, ModelFileError, ValueError, OSError) as exc:
         print(f"skel2mjcf export: error: {exc}", file=sys.stderr)

@@ -180,3 +180,20 @@ def sideless_key(dof: str, table: Mapping[str, object]) -> str:
 DOF_RANGES = np.array([_RANGES[sideless_key(d, _RANGES)][:2] for d in DOF_NAMES])
 #: Where each DOF's range comes from.
 DOF_RANGE_SOURCES: dict[str, str] = {d: _RANGES[sideless_key(d, _RANGES)][2] for d in DOF_NAMES}
+
+
+#: SKEL bodies of each foot, by side ("r", "l"): talus, calcaneus, toes.
+FOOT_JOINTS: dict[str, tuple[str, ...]] = {
+    side: tuple(f"{bone}_{side}" for bone in ("talus", "calcn", "toes")) for side in ("r", "l")
+}
+#: The SKEL joints of a leg, hip to toes (the prefix of their DOF names).
+_LEG_JOINTS = ("hip", "knee", "ankle", "subtalar", "mtp")
+#: SKEL DOF ids of each leg, hip to toes, by side ("r", "l").
+LEG_DOFS: dict[str, tuple[int, ...]] = {
+    side: tuple(
+        i
+        for i, name in enumerate(DOF_NAMES)
+        if name.endswith(f"_{side}") and name.split("_")[0] in _LEG_JOINTS
+    )
+    for side in ("r", "l")
+}

@@ -9,7 +9,7 @@ scene makes MuJoCo's skin exactly SKEL's skin, correctives included (float32 rou
 
     import mujoco.viewer
     import skel2mjcf
-    from skel2mjcf.corrective_skin import CorrectiveSkin
+    from skel2mjcf.mjcf.corrective_skin import CorrectiveSkin
 
     built = skel2mjcf.build(betas, gender="female")
     model = built.compile()
@@ -29,7 +29,7 @@ import numpy as np
 
 from skel2mjcf.mjcf.kinematic_tree import SKEL_TO_MUJOCO
 from skel2mjcf.mjcf.skin import BODY_SKIN_NAME
-from skel2mjcf.reference import SkelReference
+from skel2mjcf.skel.forward import SkelReference
 
 
 class CorrectiveSkin:
@@ -50,7 +50,7 @@ class CorrectiveSkin:
         self.model = model
         self._mapping = built.mapping
         self._betas = np.asarray(built.betas, dtype=np.float64)
-        self._reference = SkelReference(built.model)
+        self._reference = SkelReference(built.skel_model)
         adr = int(model.skin_vertadr[skin_id])
         self._rows = slice(adr, adr + int(model.skin_vertnum[skin_id]))
 

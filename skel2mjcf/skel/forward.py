@@ -17,8 +17,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from skel2mjcf.model import NUM_POSE_FEATURES, NUM_SKIN_VERTS, SkelModel
-from skel2mjcf.skeleton import (
+from skel2mjcf.skel.model import NUM_POSE_FEATURES, NUM_SKIN_VERTS, SkelModel
+from skel2mjcf.skel.skeleton import (
     DOF_AXIS_LOCAL,
     DOF_JOINT,
     FIXED_BONE_JOINTS,
@@ -331,7 +331,7 @@ class SkelOutput:
 
 
 class SkelReference:
-    """The SKEL forward function for one :class:`~skel2mjcf.model.SkelModel`."""
+    """The SKEL forward function for one :class:`~skel2mjcf.skel.model.SkelModel`."""
 
     def __init__(self, model: SkelModel) -> None:
         self.model = model

@@ -2,7 +2,7 @@
 
 Each frame's SKEL pose is mapped to ``qpos`` of a built model, MuJoCo poses it
 (``mj_kinematics``) and skins it with the corrective bind vertices of
-:class:`~skel2mjcf.corrective_skin.CorrectiveSkin`, so the skin is SKEL's own (pose
+:class:`~skel2mjcf.mjcf.corrective_skin.CorrectiveSkin`, so the skin is SKEL's own (pose
 correctives included). Vertices are written in SKEL's vertex order (``skin_template_v``,
 ``skel_template_v``) and faces, in the SKEL world frame (Y up, the body faces +Z), metres.
 
@@ -26,9 +26,9 @@ import trimesh
 from trimesh.exchange.obj import export_obj
 from trimesh.exchange.ply import export_ply
 
-from skel2mjcf.corrective_skin import CorrectiveSkin
+from skel2mjcf.mjcf.corrective_skin import CorrectiveSkin
 from skel2mjcf.mjcf.kinematic_tree import SKEL_TO_MUJOCO
-from skel2mjcf.posed_meshes import PosedMeshes
+from skel2mjcf.mjcf.posed_meshes import PosedMeshes
 
 MESH_FORMATS = ("obj", "ply")
 #: Frames whose corrective bind vertices are computed together (one batched reference call).
@@ -120,8 +120,8 @@ def export_motion(
     out = Path(out_dir)
     out.parent.mkdir(parents=True, exist_ok=True)
     names = frame_names(len(poses), fmt, bones)
-    skin_faces = built.model.skin_template_f
-    bone_faces = built.model.skel_template_f
+    skin_faces = built.skel_model.skin_template_f
+    bone_faces = built.skel_model.skel_template_f
     scratch = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
     written_bytes = 0
     try:

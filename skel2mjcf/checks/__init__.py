@@ -1,0 +1,1 @@
+"""Checks of a built model: the match report against the numpy reference, the physics check."""

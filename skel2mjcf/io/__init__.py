@@ -1,0 +1,1 @@
+"""Files: β and subject tables, model folders, atomic output folders, mesh export, bundled data."""

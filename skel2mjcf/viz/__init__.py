@@ -1,0 +1,1 @@
+"""Pictures: offscreen renders of a model, tracking videos and plots."""
