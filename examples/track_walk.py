@@ -3,7 +3,8 @@
     python examples/track_walk.py [--duration S] [--out DIR]
 
 Builds the walk's body (the synthetic stand-in, β = 0, motors), tracks the clip on a floor
-in both modes and prints the headline numbers; with matplotlib installed it also writes a
+in both modes (the greedy controller with the residual assist; the LQR planner with no
+external force) and prints the headline numbers; with matplotlib installed it also writes a
 plot of the errors over time. The same as ``skel2mjcf track --demo``, from Python.
 """
 
@@ -16,7 +17,7 @@ from pathlib import Path
 from skel2mjcf import build
 from skel2mjcf.io.bundled import demo_walk_path
 from skel2mjcf.motion import read_motion
-from skel2mjcf.tracking import track, tracking_report
+from skel2mjcf.tracking import LqrPlanner, track, tracking_report
 
 CLIP = demo_walk_path()
 
@@ -33,7 +34,9 @@ def main() -> None:
     reports = {}
     for residual in (True, False):
         label = "residual" if residual else "no residual"
-        report = tracking_report(track(clip, body, residual=residual, duration=args.duration))
+        planner = None if residual else LqrPlanner()
+        result = track(clip, body, residual=residual, duration=args.duration, planner=planner)
+        report = tracking_report(result)
         reports[label] = report
         (args.out / f"report_{label.replace(' ', '_')}.json").write_text(json.dumps(report))
         fall = f"fell at {report['fall_time_s']} s" if report["fell"] else "did not fall"

@@ -162,7 +162,7 @@ def test_a_falling_regulator_gives_way_to_the_next() -> None:
     settings = LqrSettings(weights=(rash, LqrWeights()))
     result = track(walk(), walk_body(), residual=False, duration=0.8,
                    planner=LqrPlanner(settings))  # fmt: skip
-    choice = tracking_report(result)["lqr_regulators"]
+    choice = tracking_report(result)["planner_choice"]
     assert choice["kept"] == 2 and not result.fall_step
     assert choice["tried"][0]["held_s"] < 0.8 and choice["tried"][1]["held_s"] == 0.8
 
@@ -183,8 +183,8 @@ def test_lqr_tracks_the_walk_without_residual() -> None:
     assert assisted["residual_assistance"] and assisted["residual_force_mean_pct_bw"] > 0.5
     assert report["assisted_run"]["mean_joint_error_mm"] == assisted["mean_joint_error_mm"]
     # the first regulator holds the walk, so no other is computed
-    assert report["lqr_regulators"]["kept"] == 1
-    (tried,) = report["lqr_regulators"]["tried"]
+    assert report["planner_choice"]["kept"] == 1
+    (tried,) = report["planner_choice"]["tried"]
     assert tried["held_s"] == SLICE and tried["velocity"] == DEFAULT_WEIGHTS[0].velocity
 
 

@@ -26,9 +26,10 @@
 - **Ground reaction force**: the floor's force on each foot (talus, calcaneus, toes), in
   body weights; per frame (the mean over the frame's steps) in ``grf.csv``
   (:func:`write_grf_csv`).
-- **LQR runs** (``--planner lqr``) add ``assisted_run``: the error, fall and residual of
-  the residual-assisted run they stabilize (:data:`ASSISTED_KEYS`), and
-  ``lqr_regulators``: which regulator was kept and how long each tried held.
+- **Planner runs** (``--planner lqr``) add ``assisted_run``: the error, fall and residual
+  of the residual-assisted run they plan from (:data:`ASSISTED_KEYS`), and
+  ``planner_choice``: what the planner chose (the LQR: which regulator was kept and how
+  long each tried held).
 - **Diverged runs** (non-finite or runaway state) report ``diverged: true``,
   ``metrics_valid: false`` and null for every measured value.
 - **Saturation**: share of motor-steps whose torque exceeded the motor (%), per saturated
@@ -216,7 +217,7 @@ def tracking_report(result: TrackingResult) -> dict:
         assisted = tracking_report(result.assisted)
         report["assisted_run"] = {key: assisted[key] for key in ASSISTED_KEYS}
     if result.choice is not None:
-        report["lqr_regulators"] = result.choice
+        report["planner_choice"] = result.choice
     if result.diverged:
         report.update(dict.fromkeys(MEASURED_KEYS))
     return report
