@@ -55,6 +55,37 @@ MODULES: dict[str, tuple[str, ...]] = {
         "tests/test_build_couplings.py::test_couplings_on_a_bare_tree",
     ),
     "skel2mjcf/mjcf/skin.py": ("tests/test_skin_binding.py",),
+    "skel2mjcf/convert/fit.py": (
+        "tests/test_convert_fit_jacobian.py",
+        "tests/test_convert.py::test_fit_recovers_skel_poses_from_their_own_bones",
+    ),
+    "skel2mjcf/convert/postprocess.py": (
+        "tests/test_convert_floor_treadmill.py",
+        "tests/test_convert.py::test_lowpass_has_zero_lag",
+        "tests/test_convert.py::test_bsm_file_round_trip",
+        "tests/test_convert.py::test_treadmill_is_detected_and_the_belt_added",
+        "tests/test_convert.py::test_floor_puts_a_lifted_walk_back_on_the_floor",
+        "tests/test_convert.py::test_floor_follows_a_drifting_walk_step_by_step",
+        "tests/test_convert.py::test_floor_ignores_a_step_cut_before_the_foot_is_flat",
+    ),
+    # The tracking modules' tests build the walk's body (motors, no skin: a few seconds per
+    # mutant) and track at most 0.3 s of it; the whole-walk LQR test (a minute) is left out.
+    "skel2mjcf/tracking/lqr.py": (
+        "tests/test_tracking_lqr.py::test_riccati_converges_to_the_infinite_horizon_regulator",
+        "tests/test_tracking_lqr.py::test_affine_policy_solves_the_whole_horizon_least_squares",
+        "tests/test_tracking_lqr.py::test_gains_do_not_depend_on_the_threads",
+        "tests/test_tracking_lqr.py::test_lqr_settings_refuse_nonsense",
+        "tests/test_tracking_claims.py::test_feedforward_cancels_what_removing_the_residual_changes",
+        "tests/test_tracking_claims.py::test_default_weights_are_the_documented_ones",
+    ),
+    "skel2mjcf/tracking/stance.py": (
+        "tests/test_tracking_stance.py",
+        "tests/test_tracking_stance_rules.py",
+    ),
+    "skel2mjcf/tracking/reference.py": (
+        "tests/test_tracking_reference.py",
+        "tests/test_tracking_stance.py",
+    ),
 }
 
 
