@@ -221,7 +221,7 @@ def run_batch(
         elif todo and (jobs <= 1 or len(todo) == 1):
             _run_here(work, items, outcomes, todo, retries, progress)
         elif todo:
-            _run_pool(work, items, outcomes, todo, jobs, retries, progress)
+            _run_pool(work, items, outcomes, todo, jobs, retries, progress, outputs)
     except BaseException:
         for outcome, folder in zip(outcomes, outputs, strict=True):
             if outcome.status == "pending":
@@ -284,7 +284,7 @@ def _new_pool(jobs: int) -> ProcessPoolExecutor:
     return ProcessPoolExecutor(jobs, mp_context=context, initializer=_init_worker)
 
 
-def _run_pool(work, items, outcomes, todo, jobs, retries, progress) -> None:
+def _run_pool(work, items, outcomes, todo, jobs, retries, progress, outputs) -> None:
     queue = list(todo)
     pool = _new_pool(jobs)
     running: dict[Future, int] = {}
@@ -306,6 +306,10 @@ def _run_pool(work, items, outcomes, todo, jobs, retries, progress) -> None:
                     result = future.result()
                 else:
                     result = (False, f"worker process died ({type(error).__name__})", 0.0)
+                    # its folder may be complete while the worker still ran: this run wrote it
+                    # (resume skips complete folders up front), and the rerun writes it anew
+                    if is_complete(outputs[index]):
+                        shutil.rmtree(outputs[index])
                 if _record(outcomes[index], result, retries, progress):
                     queue.insert(0, index)
     except BaseException:
