@@ -111,7 +111,8 @@ def main() -> None:
     parser.add_argument("--json", help="write the results here")
     args = parser.parse_args()
     warnings.simplefilter("ignore")
-    options = ConversionOptions(osim=args.osim, fit_betas=args.fit_betas)
+    # no belt first, so the floor and the stance foot are measured as the file has them
+    options = ConversionOptions(osim=args.osim, fit_betas=args.fit_betas, treadmill_speed=0.0)
     start = time.perf_counter()
     clip, report = convert_motion(args.motion, options)
     result = {"motion": args.motion, "frames": clip.n_frames, "fps": clip.fps,

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 
@@ -149,27 +151,38 @@ def test_convert_cli_refuses_bad_options(tmp_path, capsys, extra, named) -> None
 
 
 def test_treadmill_is_detected_and_the_belt_added(reference) -> None:
-    from skel2mjcf.convert.postprocess import add_belt, treadmill_guess, walking_direction
+    """The bundled walk's first 2 s (four contacts) on a belt are a treadmill trial, the
+    first 1 s (two contacts) too few to say; overground they are none."""
+    from skel2mjcf.convert.postprocess import (
+        TREADMILL_STANCES,
+        add_belt,
+        treadmill_guess,
+        walking_direction,
+    )
     from skel2mjcf.io.bundled import demo_walk_path
     from skel2mjcf.motion import read_motion
 
-    walk = read_motion(demo_walk_path()).slice(0, 120)
+    walk = read_motion(demo_walk_path()).slice(0, 240)
     overground = treadmill_guess(walk, reference.model)
-    assert not overground.likely
+    assert not overground.likely and overground.belt_stances == 0
     speed = overground.travel_speed
     direction = walking_direction(walk, reference)
     belt = walk.replace(trans=walk.trans - speed * walk.times[:, None] * direction)
     guess = treadmill_guess(belt, reference.model)
     assert guess.likely and guess.travel_speed < 0.05
+    assert guess.belt_stances >= TREADMILL_STANCES
     # The belt's speed shows up one to one in the stance foot's (talus) speed, which is
-    # small overground (the talus rises and rolls forward a little during stance): 0.08 m/s
-    # in single support; 0.14 m/s when double support counted, the pushing-off foot too.
-    assert abs(overground.stance_foot_speed) < 0.1
+    # small overground (the talus rises and rolls forward a little during stance): 0.10 m/s
+    # in single support over these 2 s (0.08 m/s over the first one).
+    assert abs(overground.stance_foot_speed) < 0.11
     assert guess.stance_foot_speed == pytest.approx(overground.stance_foot_speed - speed, abs=1e-6)
     assert guess.foot_angle_deg < 20.0  # the stance foot moves back along heel-to-toe
     back = add_belt(belt, speed, reference.model)
     assert np.abs(back.trans - walk.trans).max() < 0.02
     assert not treadmill_guess(back, reference.model).likely
+    short = belt.slice(0, 120)
+    one_second = treadmill_guess(short, reference.model)
+    assert one_second.belt_stances < TREADMILL_STANCES and not one_second.likely
 
 
 def test_track_reads_conversion_options(tmp_path) -> None:
@@ -255,26 +268,32 @@ def test_console_lists_are_cut_short() -> None:
 
 
 def test_convert_console_says_what_it_applied(tmp_path, reference, capsys) -> None:
-    """A treadmill-like clip: without --treadmill-speed the console guesses and suggests a
-    speed; with one it says which belt speed it added, and neither guesses nor suggests."""
+    """A treadmill clip: by default (--treadmill-speed auto) the console says the trial is
+    one and which belt speed it added; with a speed it says which belt speed it added, and
+    gives no verdict; with 0 it adds none and the note says what auto would have done."""
     from skel2mjcf.convert.postprocess import walking_direction
     from skel2mjcf.io.bundled import demo_walk_path
     from skel2mjcf.motion import read_motion, write_skel_motion
 
-    walk = read_motion(demo_walk_path()).slice(0, 120)
+    walk = read_motion(demo_walk_path()).slice(0, 240)
     direction = walking_direction(walk, reference)
     belt = walk.replace(trans=walk.trans - 1.2 * walk.times[:, None] * direction)
     clip = write_skel_motion(belt, tmp_path / "belt.npz")
     betas = tmp_path / "b.txt"
     betas.write_text("0.5 -0.25\n")
     assert main(["convert", str(clip), "--out", str(tmp_path / "a.npz")]) == 0
-    guessed = capsys.readouterr().out
-    assert "treadmill: likely" in guessed and "try --treadmill-speed" in guessed
-    assert "the clip's own" in guessed and "mass not set" in guessed
+    detected = capsys.readouterr().out
+    assert "treadmill: detected" in detected and "added (--treadmill-speed auto)" in detected
+    assert re.search(r"stance foot [+-]0\.00 m/s with the belt", detected)
+    assert "the clip's own" in detected and "mass not set" in detected
     argv = ["convert", str(clip), "--out", str(tmp_path / "b.npz"), "--treadmill-speed", "1.2"]
     with pytest.warns(UserWarning, match="zero-padding"):
         assert main([*argv, "--betas", str(betas)]) == 0
     applied = capsys.readouterr().out
     assert "treadmill: belt 1.20 m/s added (--treadmill-speed)" in applied
-    assert "treadmill: likely" not in applied and "try --treadmill-speed" not in applied
+    assert "treadmill: detected" not in applied and "treadmill: no" not in applied
     assert "β [+0.50 -0.25 +0.00" in applied and "from --betas" in applied
+    assert main([*argv[:-1], "0"]) == 0
+    off = capsys.readouterr().out
+    assert "treadmill: --treadmill-speed 0, no belt motion added" in off
+    assert "(--treadmill-speed 0; auto would add it)" in off

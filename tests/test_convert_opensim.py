@@ -190,3 +190,106 @@ def test_bsm_pelvis_translation_is_the_opensim_pelvis_origin(tmp_path, reference
     expected = joints[:, [JOINT_NAMES.index(b) for b in bodies]]
     assert np.abs(to_skel(posed.centres) - expected).max() < 1e-6
     assert read_mot(path).allclose(clip, atol=1e-8)
+
+
+@pytest.mark.parametrize("cutoff", [6.0, 0.0])
+def test_a_heading_wrapping_through_pi_turns_on(tmp_path, reference, legs, cutoff) -> None:
+    """A walk turning from 20° to 220°: the file's pelvis rotation jumps from +180° to
+    -180° halfway. Unwrapped before the filter (a 360° jump filtered as it is spins the
+    body) and in the fit's warm start (interpolated across the jump, frames would start
+    half a turn away), the clip turns on through 180°: the same angles within 0.3° (the
+    heading continuous, past 180°), the same trans within 1 mm and the same peak root
+    acceleration."""
+    from activity_fixtures import turning_walk
+
+    poses, trans = turning_walk(FPS)
+    columns = opensim_coordinates(reference, np.zeros(10), poses, trans)
+    heading = columns["pelvis_rotation"]
+    columns["pelvis_rotation"] = (heading + np.pi) % (2 * np.pi) - np.pi  # as IK writes it
+    assert np.abs(np.diff(columns["pelvis_rotation"])).max() > np.pi
+    mot = tmp_path / "turn.mot"
+    _write_mot(mot, _degrees(columns), np.arange(len(poses)) / FPS, "inDegrees=yes\n")
+    options = ConversionOptions(osim=str(legs), lowpass_hz=cutoff, floor="keep")
+    clip, report = convert_motion(mot, options)
+    error = np.degrees(np.abs(clip.poses[:, FITTED] - poses[:, FITTED]))
+    assert error.max() < 0.3, {
+        DOF_NAMES[k]: e for k, e in zip(FITTED, error.max(0), strict=True) if e > 0.3
+    }
+    assert np.abs(clip.trans - trans).max() < 1e-3
+    truth = np.gradient(np.gradient(trans, axis=0), axis=0) * FPS**2
+    peak = np.linalg.norm(truth, axis=1).max()
+    assert report["peak_root_acceleration_m_s2"] == pytest.approx(peak, rel=0.05)
+
+
+def test_missing_coordinates_are_reported_and_strict_refuses(
+    tmp_path, reference, legs, capsys
+) -> None:
+    """A file without knee_angle_r converts with that knee at the model's default (0, a
+    straight knee), and says so: ``missing_coordinates`` in the report, a console line and a
+    note. With --strict it is refused with status 2, nothing written."""
+    poses, trans = _walk(40)
+    columns = _degrees(opensim_coordinates(reference, np.zeros(10), poses, trans))
+    del columns["knee_angle_r"]
+    mot = tmp_path / "walk.mot"
+    _write_mot(mot, columns, np.arange(len(poses)) / FPS, "inDegrees=yes\n")
+    out = tmp_path / "clip.npz"
+    argv = ["convert", str(mot), "--osim", str(legs), "--out", str(out)]
+    assert main(argv) == 0
+    printed = capsys.readouterr().out
+    report = json.loads(out.with_suffix(".report.json").read_text())
+    assert report["missing_coordinates"] == ["knee_angle_r"]
+    assert "knee_angle_r" not in report["mapped_coordinates"] + report["unmapped_coordinates"]
+    assert "missing coordinates (held at the model's defaults): knee_angle_r" in printed
+    assert any("lacks 1 of the model's coordinates" in note for note in report["notes"])
+    knee = np.load(out)["poses"][:, DOF_NAMES.index("knee_angle_r")]
+    assert np.abs(knee).max() < np.deg2rad(1.0)
+    out.unlink()
+    assert main([*argv, "--strict"]) == 2
+    error = capsys.readouterr().err
+    assert "--strict" in error and "knee_angle_r" in error
+    assert not out.exists()
+    complete = _degrees(opensim_coordinates(reference, np.zeros(10), poses, trans))
+    _write_mot(mot, complete, np.arange(len(poses)) / FPS, "inDegrees=yes\n")
+    assert main([*argv, "--strict"]) == 0
+    assert json.loads(out.with_suffix(".report.json").read_text())["missing_coordinates"] == []
+
+
+def test_coupled_coordinates_are_computed_not_unmapped(tmp_path, reference, legs) -> None:
+    """A model whose patella coordinate ``knee_angle_r_beta`` a CoordinateCouplerConstraint
+    ties to the knee (Rajagopal, Lai-Arnold), with a file that leaves it out (as
+    AddBiomechanics does): the coordinate is computed from the coupler, exactly where
+    OpenSim's own assembly puts it, and reported as coupled, neither missing nor unmapped.
+    A file that gives it has it taken as given; a coupler that is not enforced computes
+    nothing (the coordinate is then missing)."""
+    from coupled_osim import DEPENDENT, INDEPENDENT, add_coupled_patella, assembled
+
+    from skel2mjcf.convert.opensim_model import OpenSimModel
+
+    model_path = add_coupled_patella(legs, tmp_path / "patella.osim")
+    poses, trans = _walk(30)
+    columns = opensim_coordinates(reference, np.zeros(10), poses, trans)
+    model = OpenSimModel(model_path)
+    knee = columns[INDEPENDENT]
+    posed = model.body_poses(("patella_r",), columns)
+    truth = model.body_poses(("patella_r",), {**columns, DEPENDENT: assembled(model_path, knee)})
+    assert np.abs(posed.rotations - truth.rotations).max() < 1e-9
+    still = model.body_poses(("patella_r",), {**columns, DEPENDENT: np.zeros(len(knee))})
+    assert np.abs(still.rotations - truth.rotations).max() > 0.1  # the coupler matters
+
+    mot = tmp_path / "walk.mot"
+    _write_mot(mot, _degrees(columns), np.arange(len(poses)) / FPS, "inDegrees=yes\n")
+    report = convert_motion(mot, ConversionOptions(osim=str(model_path)))[1]
+    assert report["coupled_coordinates"] == {
+        DEPENDENT: {"independent": [INDEPENDENT], "computed": True}
+    }
+    assert report["missing_coordinates"] == []
+    assert DEPENDENT not in report["unmapped_coordinates"]
+    given = {**columns, DEPENDENT: assembled(model_path, knee)}
+    _write_mot(mot, _degrees(given), np.arange(len(poses)) / FPS, "inDegrees=yes\n")
+    report = convert_motion(mot, ConversionOptions(osim=str(model_path)))[1]
+    assert not report["coupled_coordinates"][DEPENDENT]["computed"]
+    assert DEPENDENT not in report["unmapped_coordinates"] + report["missing_coordinates"]
+    loose = add_coupled_patella(legs, tmp_path / "loose.osim", enforced=False)
+    _write_mot(mot, _degrees(columns), np.arange(len(poses)) / FPS, "inDegrees=yes\n")
+    report = convert_motion(mot, ConversionOptions(osim=str(loose)))[1]
+    assert report["coupled_coordinates"] == {} and report["missing_coordinates"] == [DEPENDENT]

@@ -16,13 +16,23 @@ from pathlib import Path
 
 from skel2mjcf.cli.args import add_model_dir_argument
 from skel2mjcf.cli.status import EXIT_BAD_INPUT
-from skel2mjcf.convert.pipeline import ConversionOptions, convert_motion
+from skel2mjcf.convert.pipeline import AUTO, ConversionOptions, convert_motion
 from skel2mjcf.convert.postprocess import DEFAULT_CUTOFF_HZ
 from skel2mjcf.io.betas import BetasError, load_betas
 from skel2mjcf.motion.clip import MotionFileError
 from skel2mjcf.motion.skel_pickle import write_skel_motion
 from skel2mjcf.skel.model import GENDERS, ModelFileError
 from skel2mjcf.validation import InputError
+
+
+def treadmill_speed(text: str) -> float | str:
+    """The value of ``--treadmill-speed``: ``auto`` or a belt speed in m/s."""
+    if text == AUTO:
+        return AUTO
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'auto' or a speed in m/s, not {text!r}") from None
 
 
 def add_conversion_arguments(parser: argparse.ArgumentParser, *, body: bool = True) -> None:
@@ -39,8 +49,10 @@ def add_conversion_arguments(parser: argparse.ArgumentParser, *, body: bool = Tr
     group.add_argument("--stature", type=float, metavar="M",
                        help="with --fit-betas: the subject's measured standing height, m "
                        "(default: the model's head-top marker, if it has one)")  # fmt: skip
-    group.add_argument("--treadmill-speed", type=float, metavar="M/S",
-                       help="add the belt's motion along the walking direction")  # fmt: skip
+    group.add_argument("--treadmill-speed", type=treadmill_speed, default=AUTO, metavar="M/S",
+                       help="add a treadmill belt's motion along the walking direction: auto "
+                       "(default) the belt speed detected in a treadmill trial, or a speed "
+                       "in m/s (0: none)")  # fmt: skip
     group.add_argument("--lowpass", type=float, default=DEFAULT_CUTOFF_HZ, metavar="HZ",
                        help=f"zero-lag Butterworth cutoff ({DEFAULT_CUTOFF_HZ:g} Hz, as in gait "
                        "analysis; 0: off)")  # fmt: skip
@@ -50,6 +62,9 @@ def add_conversion_arguments(parser: argparse.ArgumentParser, *, body: bool = Tr
         default="auto",
         help="auto: put the stance foot's lowest skin point on y=0 (default)",
     )
+    group.add_argument("--strict", action="store_true",
+                       help="refuse (exit status 2) a file that lacks any of the model's "
+                       "coordinates, instead of holding them at the model's defaults")  # fmt: skip
     units = group.add_mutually_exclusive_group()
     units.add_argument(
         "--in-degrees",
@@ -92,7 +107,7 @@ def options_from_args(args: argparse.Namespace, *, body: bool = True) -> Convers
         osim=args.osim, betas=betas, gender=getattr(args, "gender", None),
         fit_betas=args.fit_betas, stature_m=args.stature, treadmill_speed=args.treadmill_speed,
         lowpass_hz=args.lowpass, floor=args.floor, in_degrees=args.in_degrees,
-        model_dir=args.model_dir,
+        model_dir=args.model_dir, strict=args.strict,
     )  # fmt: skip
 
 
@@ -128,19 +143,43 @@ BETAS_ORIGINS = {
 
 
 def treadmill_line(treadmill: dict) -> str:
-    """The report's ``treadmill`` entry as a console line: the belt speed applied when one
-    was given (then no verdict and no suggestion), else whether the trial looks like one."""
-    belt = treadmill["belt_speed_m_s"]
+    """The report's ``treadmill`` entry as a console line: with ``--treadmill-speed auto``
+    whether the trial is one and, if so, the belt speed added; with a speed, the belt speed
+    added (then no verdict)."""
+    belt, after = treadmill["belt_speed_m_s"], treadmill.get("stance_foot_speed_with_belt_m_s")
     on_belt = f"stance foot {treadmill['stance_foot_speed_m_s']:+.2f} m/s"
-    if belt is None:
-        verdict = "likely" if treadmill["likely"] else "no"
-        return (f"treadmill: {verdict} (pelvis travel {treadmill['pelvis_travel_speed_m_s']:.2f} "
-                f"m/s, {on_belt})")  # fmt: skip
-    after = treadmill.get("stance_foot_speed_with_belt_m_s")
+    if treadmill["speed_option"] == AUTO:
+        seen = (f"pelvis travel {treadmill['pelvis_travel_speed_m_s']:.2f} m/s, {on_belt}, "
+                f"{treadmill['contacts_on_belt']} contacts on a belt")  # fmt: skip
+        if belt is None:
+            return f"treadmill: no ({seen})"
+        return (f"treadmill: detected ({seen}): belt {belt:.2f} m/s added (--treadmill-speed "
+                f"auto), stance foot {after:+.2f} m/s with the belt")  # fmt: skip
     if after is None:
         return f"treadmill: --treadmill-speed {belt:g}, no belt motion added ({on_belt})"
     return (f"treadmill: belt {belt:.2f} m/s added (--treadmill-speed): {on_belt} before, "
             f"{after:+.2f} m/s with the belt")  # fmt: skip
+
+
+def floor_lines(report: dict) -> list[str]:
+    """The floor the clip was put on: its offset and drift, the contacts it went through
+    with the worst of their lowest points, and the contacts on props (a box, a step)."""
+    kind = "a line through them" if report["floor_drifts"] else "constant"
+    if report["floor"] == "keep":
+        kind = "--floor keep"
+    lines = [
+        f"floor offset {100 * report['floor_offset_m']:.1f} cm ({kind}, varies by "
+        f"{100 * report['floor_drift_m']:.1f} cm) from {report['floor_contacts']} contacts of "
+        f"feet loaded and still; worst contact {100 * report['floor_contact_offset_m']:+.1f} cm "
+        "from the floor"
+    ]
+    for prop in report["floor_props"]:
+        lines.append(
+            f"  {prop['foot']} foot stands on something "
+            f"{100 * prop['height_m']:.1f} cm above the floor (a box, a step?) from "
+            f"{prop['start_s']:.2f} to {prop['stop_s']:.2f} s: not used for the floor"
+        )
+    return lines
 
 
 def _stature_line(report: dict) -> str:
@@ -169,6 +208,18 @@ def subject_lines(report: dict) -> list[str]:
     return lines
 
 
+def coordinate_lines(report: dict) -> list[str]:
+    """The model's coordinates the file lacks (held at the model's defaults) and those the
+    model computes from its couplers."""
+    computed = [f"{name} = f({', '.join(c['independent'])})"
+                for name, c in report["coupled_coordinates"].items() if c["computed"]]  # fmt: skip
+    missing = report["missing_coordinates"]
+    return [
+        f"missing coordinates (held at the model's defaults): {_short_list(missing)}",
+        f"coupled coordinates computed from the model's couplers: {_short_list(computed)}",
+    ]
+
+
 def summary(report: dict) -> str:
     """The report as a few readable lines."""
     lines = [f"{report['motion']}: {report['frames']} frames at {report['fps']:g} fps "
@@ -182,13 +233,13 @@ def summary(report: dict) -> str:
             )
         for key in ("unmapped_coordinates", "unmapped_bodies", "ignored_columns"):
             lines.append(f"{key.replace('_', ' ')}: {_short_list(report[key])}")
+        lines += coordinate_lines(report)
         clipped = report["clipped_dofs_frames"]
         lines.append("DOFs at a range limit (frames): "
                      + (", ".join(f"{k} {v}" for k, v in clipped.items()) or "none"))  # fmt: skip
+    lines += floor_lines(report)
     lines.append(
-        f"floor offset {100 * report['floor_offset_m']:.1f} cm (varies by "
-        f"{100 * report['floor_drift_m']:.1f} cm), foot skating "
-        f"{100 * report['foot_skating_max_m']:.1f} cm, penetration "
+        f"foot skating {100 * report['foot_skating_max_m']:.1f} cm, penetration "
         f"{1000 * report['floor_penetration_m']:.1f} mm, peak root acceleration "
         f"{report['peak_root_acceleration_m_s2']:.1f} m/s², peak hinge "
         f"{report['peak_hinge_acceleration_rad_s2']:.0f} rad/s²"

@@ -312,7 +312,11 @@ def fit_opensim_motion(
     betas_row = np.asarray(betas)[None]
     pelvis_axes = reference.dof_axes(betas_row)[:, :3]
     rk_pelvis = reference.bone_orientations(betas_row)[0, 0]
-    initial[:, :3] = pelvis_angles(pelvis_axes, rotations[:, joints.index("pelvis")] @ rk_pelvis.T)
+    # unwrapped along time: the coarse pass's start is interpolated between frames, and a
+    # heading that jumps by 2π between two of them would start the frames between half a
+    # turn away
+    pelvis = pelvis_angles(pelvis_axes, rotations[:, joints.index("pelvis")] @ rk_pelvis.T)
+    initial[:, :3] = np.unwrap(pelvis, axis=0)
     start = reference.forward(initial[:, :NUM_DOFS], betas_row, skin=False, skeleton_mesh=False)
     initial[:, NUM_DOFS:] = root - start.joints[:, [1, 6]].mean(axis=1)
     solution = fit_poses(reference, betas, targets, initial)

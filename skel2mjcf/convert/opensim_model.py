@@ -9,7 +9,11 @@ radians. :mod:`skel2mjcf.convert.frames` maps ground into SKEL's world.
 
 A body's *joint centre* is the origin of the child frame of the joint whose child is that
 body (hip centre for the femur, knee centre for the tibia, ...). Coordinates a motion file
-does not give keep the model's default value.
+does not give keep the model's default value, except those the model couples to others:
+a coordinate that is the dependent of an enforced ``CoordinateCouplerConstraint`` (the
+patella's ``knee_angle_r_beta`` of Rajagopal 2016 and Lai-Arnold, which AddBiomechanics
+leaves out of its files) is ``scale_factor · f(independent coordinates)`` with the
+constraint's own function, as OpenSim's assembly would make it.
 """
 
 from __future__ import annotations
@@ -30,6 +34,42 @@ _AXIS_STEP = 1e-4
 def _matrix(rotation) -> np.ndarray:
     """A SimTK rotation as a (3, 3) numpy array."""
     return np.array([[rotation.get(i, j) for j in range(3)] for i in range(3)])
+
+
+@dataclass(frozen=True)
+class Coupler:
+    """An enforced ``CoordinateCouplerConstraint``: ``dependent = scale · f(independent)``
+    (rad or m, as the coordinates are). ``function`` is the model's own OpenSim
+    ``Function``; it lives as long as the model that holds it."""
+
+    dependent: str
+    independent: tuple[str, ...]
+    function: object
+    scale: float
+
+    def value(self, values: dict[str, float], vector_type: type) -> float:
+        """The dependent coordinate for the ``values`` of the independent ones (0 where
+        missing); ``vector_type`` is ``opensim.Vector``."""
+        x = vector_type(len(self.independent), 0.0)
+        for k, name in enumerate(self.independent):
+            x.set(k, values.get(name, 0.0))
+        return self.scale * self.function.calcValue(x)
+
+
+def _couplers(osim, model, state) -> dict[str, Coupler]:
+    """The model's enforced coordinate couplers, by dependent coordinate name."""
+    constraints = model.getConstraintSet()
+    out = {}
+    for i in range(constraints.getSize()):
+        coupler = osim.CoordinateCouplerConstraint.safeDownCast(constraints.get(i))
+        if coupler is None or not coupler.isEnforced(state):
+            continue
+        names = coupler.getIndependentCoordinateNames()
+        scale = osim.PropertyHelper.getValueDouble(coupler.getPropertyByName("scale_factor"))
+        dependent = coupler.getDependentCoordinateName()
+        independent = tuple(names.get(k) for k in range(names.getSize()))
+        out[dependent] = Coupler(dependent, independent, coupler.getFunction(), scale)
+    return out
 
 
 class OpenSimUnavailable(RuntimeError):
@@ -95,7 +135,14 @@ class OpenSimModel:
             joint = joints.get(i)
             self._joint_of[joint.getChildFrame().findBaseFrame().getName()] = joint
         self.mass = float(self._model.getTotalMass(self._state))
-        self.defaults = {c.getName(): float(c.getDefaultValue()) for c in self._coords}
+        self._vector = osim.Vector
+        self.couplers = _couplers(osim, self._model, self._state)
+        #: The coordinates that are not coupled to others, with their default values.
+        self.defaults = {
+            c.getName(): float(c.getDefaultValue())
+            for c in self._coords
+            if c.getName() not in self.couplers
+        }
 
     def coordinates_moving(self, body: str) -> tuple[str, ...]:
         """Names of the coordinates of the joint whose child is ``body``."""
@@ -105,6 +152,14 @@ class OpenSimModel:
         return tuple(joint.get_coordinates(i).getName() for i in range(joint.numCoordinates()))
 
     def _set(self, values: dict[str, float]) -> None:
+        """Pose the model: ``values`` by name, coupled coordinates not in them from their
+        couplers, every other coordinate 0."""
+        coupled = {
+            name: coupler.value(values, self._vector)
+            for name, coupler in self.couplers.items()
+            if name not in values
+        }
+        values = {**values, **coupled}
         for coord in self._coords:
             coord.setValue(self._state, values.get(coord.getName(), 0.0), False)
         self._model.realizePosition(self._state)
@@ -126,7 +181,8 @@ class OpenSimModel:
         return rot, origin, centre
 
     def body_poses(self, names: tuple[str, ...], values: dict[str, np.ndarray]) -> BodyPoses:
-        """Poses of bodies ``names`` for coordinate ``values`` (name → (N,) rad or m)."""
+        """Poses of bodies ``names`` for coordinate ``values`` (name → (N,) rad or m); the
+        others at their defaults, coupled ones from their couplers (see module doc)."""
         n = len(next(iter(values.values())))
         rot = np.empty((n, len(names), 3, 3))
         origin = np.empty((n, len(names), 3))
@@ -139,8 +195,9 @@ class OpenSimModel:
         return BodyPoses(tuple(names), rot, origin, centre)
 
     def default_pose(self, names: tuple[str, ...]) -> BodyPoses:
-        """Body poses with every coordinate at 0 (the model's anatomical neutral pose)."""
-        return self.body_poses(names, {c: np.zeros(1) for c in self.coordinates})
+        """Body poses with every coordinate at 0 (the model's anatomical neutral pose), the
+        coupled ones where their couplers put them."""
+        return self.body_poses(names, {c: np.zeros(1) for c in self.defaults})
 
     def head_top(self) -> float | None:
         """Height (m, ground Y) of the highest marker named like the top of the head
@@ -150,7 +207,7 @@ class OpenSimModel:
         heads = [m for m in heads if "head" in m.getName().lower()]
         if not heads:
             return None
-        self._set({c: 0.0 for c in self.coordinates})
+        self._set({c: 0.0 for c in self.defaults})
         return max(float(m.getLocationInGround(self._state).to_numpy()[1]) for m in heads)
 
     def rotation_axis(self, body: str) -> np.ndarray | None:
@@ -159,7 +216,7 @@ class OpenSimModel:
         moving = [c for c in self.coordinates_moving(body) if c in self.rotational]
         if not moving:
             return None
-        zero = {c: 0.0 for c in self.coordinates}
+        zero = {c: 0.0 for c in self.defaults}
         self._set(zero)
         before = self._read((body,))[0][0]
         self._set({**zero, moving[0]: _AXIS_STEP})

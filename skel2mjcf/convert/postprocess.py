@@ -5,27 +5,30 @@
   choice for gait kinematics (Winter, *Biomechanics and Motor Control of Human Movement*,
   4th ed., 2009, ch. 2). It is applied to the file's coordinates before anything is
   differentiated.
-* :func:`floor_offset` — the vertical shift, per frame, that puts the feet on ``y = 0``.
-  The lowest foot skin point of each frame (pose correctives off, as MuJoCo has none)
-  splits the clip into steps: runs of at least ``MIN_STEP_S`` in which a foot is within
-  ``STEP_BAND`` of the lowest foot point within ``BAND_WINDOW_S`` and, at some time in the
-  run, the lower foot (flight phases of running, and a swinging foot dipping low while the
-  other one stands, fall out). Each step's lowest point is where that foot touched the
-  floor. IK and RRA results drift up or down by centimetres over a trial (Hamner's RRA
-  running trial sinks about 2 cm a step), so one shift cannot put every step on the floor:
-  the shift is the least-squares straight line through the steps' lowest points over time
-  (constant for one step); a line has no kink to turn into a root acceleration. A line
-  leaves the left-right differences of a walk alone (a curve through every step would have
-  to jump between overlapping stances). Steps cut by the clip's ends are left out when at
-  least three whole ones remain, and always when their lowest point lies within
-  ``MIN_STEP_S`` of the cut: a foot landing as the clip ends has only touched with its
-  heel, a foot leaving as it starts only with its toes, and both sit higher than the foot
-  flat on the floor.
+* :func:`fit_floor` / :func:`floor_offset` — the vertical shift, per frame, that puts the
+  feet on ``y = 0``, from the contacts of :mod:`skel2mjcf.convert.contacts` (feet loaded
+  and still, whatever the activity), less those on props (a box, a step). IK and RRA
+  results drift up or down by centimetres over a trial (Hamner's RRA running trial sinks
+  about 2 cm a step), so one shift cannot put every step on the floor: where the contacts
+  make at least two separate stances, the shift is the least-squares straight line through
+  their lowest points over time (a line has no kink to turn into a root acceleration, and
+  it leaves the left-right differences of a walk alone: a curve through every step would
+  have to jump between overlapping stances). Where they make one stance (a squat, a
+  balance task on both feet, standing after a landing) nothing says how the floor drifts:
+  the shift is the constant mean of their lowest points. Contacts cut by the clip's ends
+  are left out when at least three whole ones remain, and always when their lowest point
+  lies within ``MIN_STEP_S`` of the cut: a foot landing as the clip ends has only touched
+  with its heel, a foot leaving as it starts only with its toes, and both sit higher than
+  the foot flat on the floor.
 * :func:`treadmill_guess` / :func:`add_belt` — a trial whose pelvis hardly travels while
-  the foot on the floor moves backwards is a treadmill trial; adding the belt speed along
-  the walking direction turns it into overground motion. The foot on the floor is the
-  lower foot in single support (within ``FOOT_DOWN_HEIGHT`` of the clip's lowest point while
-  the other foot is higher); its talus gives the speed.
+  the feet on the floor move backwards at one steady speed is a treadmill trial; adding the
+  belt speed along the walking direction turns it into overground motion. The speed is the
+  stance foot's: the lower foot in single support (within ``FOOT_DOWN_HEIGHT`` of the
+  clip's lowest point while the other foot is higher), its talus. In-place motions (leg
+  lifts, squats) can move a foot backwards while the pelvis stays put too, so the verdict
+  also needs ``TREADMILL_STANCES`` contacts or more, most of the clip's, in which the foot
+  moves back at the belt speed for most of the contact (the median over it) while the
+  pelvis stays put, all within ``BELT_SPREAD`` of one speed.
 """
 
 from __future__ import annotations
@@ -33,32 +36,36 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.ndimage import minimum_filter1d
 from scipy.signal import butter, filtfilt
 
+from skel2mjcf.convert.contacts import MIN_STEP_S, Contact, foot_contacts, on_props, stances
 from skel2mjcf.motion.clip import MotionClip
 from skel2mjcf.motion.contact import foot_vertices, skin_positions
 from skel2mjcf.skel.forward import SkelReference
 from skel2mjcf.skel.model import SkelModel
+from skel2mjcf.skel.skeleton import JOINT_NAMES
 
 DEFAULT_CUTOFF_HZ = 6.0
 FILTER_ORDER = 4
 EDGE_PERIODS = 3.0
-#: Height band above the lowest foot point within ``BAND_WINDOW_S`` in which a foot
-#: counts as down, m.
-STEP_BAND = 0.03
-#: Window for that lowest point, s: local, so that a clip drifting up or down keeps its
-#: steps (at least one foot stands in any half second of walking or running).
-BAND_WINDOW_S = 0.5
-#: Shortest stay of a foot in the band that counts as a step, s (stance lasts longer
-#: even in sprinting).
-MIN_STEP_S = 0.1
-#: Travel speed below which a clip may be a treadmill trial, m/s.
+#: Travel speed below which a clip may be a treadmill trial, m/s (also the pelvis's
+#: largest median speed along the walking direction over a contact on a belt).
 TREADMILL_TRAVEL = 0.3
 #: Backward speed of the stance foot above which it is one, m/s.
 TREADMILL_FOOT = 0.4
+#: Fewest contacts on a belt that make a treadmill trial.
+TREADMILL_STANCES = 3
+#: Largest relative difference of a contact's belt speed from their median.
+BELT_SPREAD = 0.25
+#: Smallest share of a clip's contacts that must be on the belt.
+BELT_SHARE = 2.0 / 3.0
 #: A foot is on the floor while its lowest point is within this of the floor, m.
 FOOT_DOWN_HEIGHT = 0.02
+#: Length of the mean facing direction, as a share of the frames' mean one, below which
+#: the headings cancel out.
+HEADINGS_CANCEL = 0.1
+#: SKEL joints of the right and left talus.
+TALI = tuple(JOINT_NAMES.index(f"talus_{side}") for side in "rl")
 _CHUNK = 256
 
 
@@ -77,6 +84,18 @@ def lowpass(values: np.ndarray, fps: float, cutoff: float) -> np.ndarray:
     return filtfilt(b, a, values, axis=0, padlen=padlen)
 
 
+def lowpass_unwrapped(
+    values: np.ndarray, fps: float, cutoff: float, angles: np.ndarray
+) -> np.ndarray:
+    """:func:`lowpass` of ``values`` (N, C) whose columns ``angles`` (C,) bool are angles
+    (rad): those are unwrapped along time first and wrapped back by the same whole turns
+    after. A heading crossing ±π in a turning walk jumps by 2π from one row to the next;
+    filtered as it is, the jump would spin the body a full turn around it."""
+    turns = np.zeros_like(values, dtype=np.float64)
+    turns[:, angles] = np.unwrap(values[:, angles], axis=0) - values[:, angles]
+    return lowpass(values + turns, fps, cutoff) - turns
+
+
 def foot_heights(clip: MotionClip, model: SkelModel) -> np.ndarray:
     """Per frame, the lowest skin point of each foot (N, 2, 3), right then left, m."""
     reference = SkelReference(model)
@@ -92,49 +111,67 @@ def foot_heights(clip: MotionClip, model: SkelModel) -> np.ndarray:
     return lowest
 
 
-def step_lows(feet: np.ndarray, fps: float) -> tuple[np.ndarray, np.ndarray]:
-    """Frame and height (m) of each step's lowest point (see module doc), in time order,
-    from :func:`foot_heights`' output."""
-    window = max(1, round(BAND_WINDOW_S * fps))
-    band = minimum_filter1d(feet[..., 1].min(axis=1), window, mode="nearest") + STEP_BAND
+def floor_steps(
+    found: list[Contact], n_frames: int, fps: float
+) -> tuple[list[Contact], list[Contact]]:
+    """The contacts ``found`` the floor goes through, in time order, and those on props:
+    of the whole ones and of the cut ones whose lowest point is ``MIN_STEP_S`` or more
+    from the cut, those not on props; then the whole ones only when three or more are left
+    (see module doc)."""
     shortest = max(2, round(MIN_STEP_S * fps))
-    last = len(feet) - 1
-    whole, cut = [], []
-    for f in range(2):
-        height = feet[:, f, 1]
-        down = height < band
-        breaks = np.flatnonzero(np.diff(down.astype(int)) != 0) + 1
-        for run in np.split(np.arange(len(height)), breaks):
-            if not down[run[0]] or len(run) < shortest:
-                continue
-            if np.all(height[run] > feet[run, 1 - f, 1]):
-                continue  # never the lower foot: swinging past while the other one stands
-            lowest = run[np.argmin(height[run])]
-            # frames from the lowest point to each end of the clip the step is cut by
-            to_cut = ([lowest] if run[0] == 0 else []) + (
-                [last - lowest] if run[-1] == last else []
-            )
-            if not to_cut:
-                whole.append((lowest, height[lowest]))
-            elif min(to_cut) >= shortest:
-                cut.append((lowest, height[lowest]))
-    steps = sorted(whole if len(whole) >= 3 else whole + cut)
-    return np.array([k for k, _ in steps], dtype=int), np.array([h for _, h in steps])
+    usable = [c for c in found if min(c.cut(n_frames), default=shortest) >= shortest]
+    props = on_props(usable, fps)
+    floor = [c for c, prop in zip(usable, props, strict=True) if not prop]
+    whole = [c for c in floor if not c.cut(n_frames)]
+    steps = sorted(whole if len(whole) >= 3 else floor, key=lambda c: (c.lowest, c.height))
+    return steps, [c for c, prop in zip(usable, props, strict=True) if prop]
+
+
+def step_lows(feet: np.ndarray, fps: float) -> tuple[np.ndarray, np.ndarray]:
+    """Frame and height (m) of the lowest point of each step the floor goes through (see
+    :func:`floor_steps`), in time order, from :func:`foot_heights`' output."""
+    steps, _ = floor_steps(foot_contacts(feet, fps), len(feet), fps)
+    return np.array([c.lowest for c in steps], dtype=int), np.array([c.height for c in steps])
+
+
+@dataclass(frozen=True)
+class FloorFit:
+    """The floor found under a clip (see module doc).
+
+    ``offset`` (N,) m to subtract from ``trans[:, 1]``; ``steps`` the contacts it goes
+    through, ``props`` those on something else; ``drifts``: a straight line through the
+    steps (at least two separate stances), else a constant.
+    """
+
+    offset: np.ndarray
+    steps: tuple[Contact, ...]
+    props: tuple[Contact, ...]
+    drifts: bool
+
+
+def fit_floor(feet: np.ndarray, fps: float) -> FloorFit:
+    """The floor under the lowest-foot-point record ``feet`` (:func:`foot_heights`)."""
+    n = len(feet)
+    steps, props = floor_steps(foot_contacts(feet, fps), n, fps)
+    if not steps:  # no foot stays down long enough: the lowest point goes on y = 0
+        return FloorFit(np.full(n, feet[..., 1].min()), (), tuple(props), False)
+    heights = np.array([c.height for c in steps])
+    if len(stances(steps)) < 2:
+        return FloorFit(np.full(n, heights.mean()), tuple(steps), tuple(props), False)
+    frames = np.array([c.lowest for c in steps])
+    return FloorFit(_trend(frames, heights, n), tuple(steps), tuple(props), True)
 
 
 def floor_offset(clip: MotionClip, model: SkelModel, feet: np.ndarray | None = None) -> np.ndarray:
     """Height (m) to subtract from ``trans[:, 1]`` in each frame (N,) so that the stance
     foot touches y = 0 in every step (see module doc)."""
     feet = foot_heights(clip, model) if feet is None else feet
-    frames, lows = step_lows(feet, clip.fps)
-    if len(lows) == 0:  # no foot stays down long enough: the lowest point goes on y = 0
-        return np.full(clip.n_frames, feet[..., 1].min())
-    return _trend(frames, lows, clip.n_frames)
+    return fit_floor(feet, clip.fps).offset
 
 
 def _trend(frames: np.ndarray, heights: np.ndarray, n: int) -> np.ndarray:
-    """(n,) least-squares straight line through ``heights`` at ``frames`` (one step, or
-    all at one frame: constant)."""
+    """(n,) least-squares straight line through ``heights`` at ``frames`` (all at one
+    frame: constant)."""
     if np.ptp(frames) == 0:
         return np.full(n, heights.mean())
     slope, intercept = np.polyfit(frames, heights, 1)
@@ -142,13 +179,16 @@ def _trend(frames: np.ndarray, heights: np.ndarray, n: int) -> np.ndarray:
 
 
 def walking_direction(clip: MotionClip, reference: SkelReference) -> np.ndarray:
-    """Mean horizontal facing direction of the pelvis (unit (3,), SKEL world)."""
+    """Mean horizontal facing direction of the pelvis (unit (3,), SKEL world); the first
+    frame's where the headings cancel out (a walk around a full circle)."""
     out = reference.forward(clip.poses, clip.frame_betas, clip.trans, skin=False,
                             skeleton_mesh=False)  # fmt: skip
     lateral = out.joints[:, 6] - out.joints[:, 1]  # right hip → left hip (+X at rest)
-    forward = np.cross(lateral, [0.0, 1.0, 0.0])  # left × up = forward (+Z at rest)
-    forward = forward.mean(axis=0)
-    forward[1] = 0.0
+    facing = np.cross(lateral, [0.0, 1.0, 0.0])  # left × up = forward (+Z at rest)
+    facing[:, 1] = 0.0
+    forward = facing.mean(axis=0)
+    if np.linalg.norm(forward) < HEADINGS_CANCEL * np.linalg.norm(facing, axis=1).mean():
+        forward = facing[0]
     return forward / np.linalg.norm(forward)
 
 
@@ -156,12 +196,41 @@ def walking_direction(clip: MotionClip, reference: SkelReference) -> np.ndarray:
 class TreadmillGuess:
     """Pelvis travel speed, stance-foot speed along the walking direction (m/s, + forward)
     and whether that looks like a treadmill trial; ``foot_angle_deg`` is the angle between
-    the stance foot's motion and its heel-to-toe line reversed (0 = straight backwards)."""
+    the stance foot's motion and its heel-to-toe line reversed (0 = straight backwards);
+    ``belt_stances`` the contacts on one belt (:func:`belt_stances`)."""
 
     travel_speed: float
     stance_foot_speed: float
     foot_angle_deg: float
     likely: bool
+    belt_stances: int
+
+
+def contact_speeds(
+    found: list[Contact], tali: np.ndarray, pelvis: np.ndarray, direction: np.ndarray, fps: float
+) -> np.ndarray:
+    """Per contact (C, 2): the median speed (m/s, + forward along ``direction``) of its
+    foot's talus and of the pelvis over the contact's frames. ``tali`` (N, 2, 3) right and
+    left talus joints, ``pelvis`` (N, 3), SKEL world."""
+    foot = np.gradient(tali, axis=0) @ direction * fps  # (N, 2)
+    hips = np.gradient(pelvis, axis=0) @ direction * fps
+    return np.array(
+        [[np.median(foot[c.start : c.stop, c.foot]), np.median(hips[c.start : c.stop])]
+         for c in found]
+    ).reshape(-1, 2)  # fmt: skip
+
+
+def belt_stances(speeds: np.ndarray) -> int:
+    """How many contacts ride one belt (0 when they are too few of all): their feet move
+    back faster than ``TREADMILL_FOOT`` while the pelvis stays put (slower than
+    ``TREADMILL_TRAVEL``), all within ``BELT_SPREAD`` of their median speed, and they are
+    ``BELT_SHARE`` of the contacts or more. ``speeds``: :func:`contact_speeds`."""
+    on = speeds[(speeds[:, 0] < -TREADMILL_FOOT) & (np.abs(speeds[:, 1]) < TREADMILL_TRAVEL), 0]
+    if len(on) == 0:
+        return 0
+    belt = np.median(on)
+    steady = int(np.sum(np.abs(on - belt) <= BELT_SPREAD * abs(belt)))
+    return steady if steady >= BELT_SHARE * len(speeds) else 0
 
 
 def treadmill_guess(
@@ -179,7 +248,10 @@ def treadmill_guess(
     lowest = feet[np.arange(len(side)), side]
     out = reference.forward(clip.poses, clip.frame_betas, clip.trans, skin=False,
                             skeleton_mesh=False)  # fmt: skip
-    talus = np.where(side[:, None] == 0, out.joints[:, 3], out.joints[:, 8])
+    tali = out.joints[:, list(TALI)]
+    found = foot_contacts(feet, clip.fps)
+    speeds = contact_speeds(found, tali, out.joints[:, 0], direction, clip.fps)
+    talus = np.where(side[:, None] == 0, tali[:, 0], tali[:, 1])
     toes = np.where(side[:, None] == 0, out.joints[:, 5], out.joints[:, 10])
     floor = lowest[:, 1].min()
     down = lowest[:, 1] - floor < FOOT_DOWN_HEIGHT
@@ -190,7 +262,7 @@ def treadmill_guess(
     same = np.r_[side[1:] == side[:-1], False] & np.r_[False, side[1:] == side[:-1]]
     stance = down & other_up & same
     if stance.sum() < 3:
-        return TreadmillGuess(travel_speed, 0.0, float("nan"), False)
+        return TreadmillGuess(travel_speed, 0.0, float("nan"), False, belt_stances(speeds))
     v = velocity[stance]
     v[:, 1] = 0.0
     foot_speed = float(np.mean(v @ direction))
@@ -199,8 +271,10 @@ def treadmill_guess(
     mean_v, mean_line = v.mean(axis=0), -heel_toe.mean(axis=0)
     cos = mean_v @ mean_line / (np.linalg.norm(mean_v) * np.linalg.norm(mean_line) + 1e-12)
     angle = float(np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))))
-    likely = travel_speed < TREADMILL_TRAVEL and -foot_speed > TREADMILL_FOOT
-    return TreadmillGuess(travel_speed, foot_speed, angle, likely)
+    stances_on_belt = belt_stances(speeds)
+    likely = (travel_speed < TREADMILL_TRAVEL and -foot_speed > TREADMILL_FOOT
+              and stances_on_belt >= TREADMILL_STANCES)  # fmt: skip
+    return TreadmillGuess(travel_speed, foot_speed, angle, likely, stances_on_belt)
 
 
 def add_belt(clip: MotionClip, speed: float, model: SkelModel) -> MotionClip:
