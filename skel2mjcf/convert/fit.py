@@ -13,7 +13,7 @@ Jacobian (not of the residual). Frames are warm-started: a coarse pass over ever
 ``COARSE_STRIDE``-th frame, interpolated, starts the pass over all frames.
 
 Residuals and weights (per frame): orientation ``vee(skew(T·Rᵀ))`` (≈ sin of the angle
-error, 1 per rad), direction difference (1 per unit vector), hip-midpoint position (10
+error, 1 per rad), direction difference (5 per unit vector), hip-midpoint position (10
 per m, so 1 cm weighs like 0.1 rad), lumbar = thorax tie (0.3) that shares a trunk
 rotation between the two spine joints, and a weak pull to the prior pose (0.01) that
 fixes DOFs nothing observes.
