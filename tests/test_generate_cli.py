@@ -3,6 +3,7 @@
 import argparse
 import json
 
+import mujoco
 import numpy as np
 import pytest
 from random_model import random_model_dict
@@ -192,3 +193,18 @@ def test_bad_subjects_csv_exit_2(tmp_path, capsys, text, message):
     assert _run("--betas", table, "--out", tmp_path / "o") == 2
     assert message in capsys.readouterr().err
     assert not (tmp_path / "o").exists()
+
+
+def test_fast_physics_preset(tmp_path, betas_file, capsys, monkeypatch):
+    monkeypatch.delenv(MODEL_DIR_ENV, raising=False)
+    out = tmp_path / "out"
+    rc = _run("--betas", betas_file, "--out", out, "--report-poses", "3", "--physics", "fast")
+    assert rc == 0
+    printed = capsys.readouterr().out
+    assert "physics=fast" in printed and "pose error against SKEL" in printed
+    assert "all targets met: yes" in printed
+    meta = json.loads((out / "subject" / "model.json").read_text())
+    assert meta["options"]["physics"] == "fast"
+    assert meta["report"]["match"]["pose_error"]["max_mm"]["head"] > 1.0
+    written = mujoco.MjModel.from_xml_path(str(out / "subject" / "subject.xml"))
+    assert written.neq == 0 and not np.any(written.jnt_type == mujoco.mjtJoint.mjJNT_SLIDE)

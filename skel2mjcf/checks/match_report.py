@@ -19,6 +19,13 @@ module compares, in the MuJoCo world frame (``SKEL_TO_MUJOCO ·`` SKEL world):
   zero only when the model's ``posedirs`` are zero);
 - the worst error of each coupled slide's quartic over its driver's range;
 - the round trip ``skel_from_qpos(qpos_from_skel(q, trans))``.
+
+A model of the ``fast`` physics preset has no coupled slides: its hinge anchors only
+approximate SKEL's spine and scapula translations, so its positions (joints, skin, bones)
+are checked against :data:`FAST_POSITION_TARGET_M` instead, and the report states the
+preset's cost, :func:`pose_error`: per SKEL body, the worst and the mean distance (mm)
+between the body origin MuJoCo places and SKEL's joint centre over the same poses.
+Orientations stay exact in both presets.
 """
 
 from __future__ import annotations
@@ -47,6 +54,45 @@ TARGETS = {
     "roundtrip_trans_m": 1e-9,
 }
 TRANS_RANGE = 1.0  # m: random root translations are uniform in [-1, 1]^3
+#: Position target (m) of the ``fast`` preset for joints, skin and bones. Its anchored hinges
+#: put the stand-in's head (β = 0) up to 0.16 m and the hands 0.08 m from SKEL's at the
+#: corners of the spine's ranges (±45° twist with full bending and extension; 0.18 m and
+#: 0.09 m at β = +2), 0.035 m and 0.02 m on average over uniformly random poses.
+FAST_POSITION_TARGET_M = 0.25
+_POSITION_CHECKS = ("joint_position_m", "skin_vertex_m", "display_skin_m", "bone_vertex_m")
+
+
+def targets_for(physics: str) -> dict[str, float]:
+    """The match targets of a model of physics preset ``physics`` ('exact' or 'fast')."""
+    targets = dict(TARGETS)
+    if physics == "fast":
+        targets.update(dict.fromkeys(_POSITION_CHECKS, FAST_POSITION_TARGET_M))
+    return targets
+
+
+@dataclass(frozen=True)
+class PoseError:
+    """Per SKEL body, the distance (mm) between the body origin as MuJoCo places it and
+    SKEL's joint centre: worst (``max_mm``) and mean (``mean_mm``) over ``n_poses`` poses."""
+
+    n_poses: int
+    max_mm: dict[str, float]
+    mean_mm: dict[str, float]
+
+    @property
+    def worst_mm(self) -> float:
+        return max(self.max_mm.values())
+
+    def format_lines(self, threshold_mm: float = 1e-3) -> list[str]:
+        """One line per body whose worst error exceeds ``threshold_mm`` (the others match)."""
+        lines = [f"pose error against SKEL, {self.n_poses} poses (mm):  worst    mean"]
+        exact = [name for name, value in self.max_mm.items() if value <= threshold_mm]
+        for name, value in self.max_mm.items():
+            if value > threshold_mm:
+                lines.append(f"  {name:<36} {value:7.1f} {self.mean_mm[name]:7.1f}")
+        if exact:
+            lines.append(f"  exact (< {threshold_mm:g} mm): {', '.join(exact)}")
+        return lines
 
 
 @dataclass
@@ -79,6 +125,8 @@ class MatchReport:
     roundtrip_pose_rad: float
     roundtrip_trans_m: float
     targets: dict[str, float] = field(default_factory=lambda: dict(TARGETS))
+    physics: str = "exact"
+    pose_error: PoseError | None = None  # the fast preset's, see pose_error()
 
     @property
     def joint_orientation_deg(self) -> float:
@@ -151,7 +199,7 @@ class MatchReport:
         ]
         lines = [
             f"match report: {self.model_source}, {self.gender}, root={self.root}, "
-            f"{self.n_poses} poses (seed {self.seed})",
+            f"physics={self.physics}, {self.n_poses} poses (seed {self.seed})",
             f"betas: {np.array2string(np.asarray(self.betas), precision=3)}",
             f"{'quantity':<28} {'max error':>11} {'target':>11}  ok",
         ]
@@ -162,9 +210,12 @@ class MatchReport:
             lines.append(f"{label:<28} {fmt(value):>11} {target:>11}  {ok}")
         if self.posedirs_zero:
             lines.append("(posedirs are zero in this model: correctives change nothing)")
-        lines.append("coupling fits (worst error over the driver's range, m):")
+        if self.coupling_fit_m:
+            lines.append("coupling fits (worst error over the driver's range, m):")
         for name, value in self.coupling_fit_m.items():
             lines.append(f"  {name:<40} {value:.3e}")
+        if self.pose_error is not None:
+            lines.extend(self.pose_error.format_lines())
         lines.append(f"all targets met: {'yes' if self.passed else 'NO'}")
         return "\n".join(lines)
 
@@ -188,6 +239,50 @@ def _rotation_angle(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 def _mujoco_world(points: np.ndarray) -> np.ndarray:
     return points @ SKEL_TO_MUJOCO.T
+
+
+def pose_error(
+    built,
+    poses: np.ndarray | None = None,
+    trans: np.ndarray | None = None,
+    *,
+    n_poses: int = 100,
+    seed: int = 0,
+    model: mujoco.MjModel | None = None,
+) -> PoseError:
+    """Per-body position error (mm) of ``built`` against the SKEL reference.
+
+    The SKEL ``poses`` (N, 46) rad and ``trans`` (N, 3) m (default: the match report's
+    ``n_poses`` random poses of ``seed``) set ``qpos`` through ``built.mapping``;
+    ``mj_kinematics`` of ``model`` (default ``built.compile()``) places the bodies, compared
+    with the reference's joint centres in the MuJoCo world frame. Near zero for the
+    ``exact`` preset; what the ``fast`` preset's hinge anchors cost.
+    """
+    mapping = built.mapping
+    if poses is None:
+        poses, trans = random_poses(n_poses, seed, with_trans=mapping.root == "free")
+    poses = np.asarray(poses, dtype=np.float64)
+    if mapping.root == "fixed":
+        trans = np.tile(mapping.fixed_trans, (len(poses), 1))
+    elif trans is None:
+        trans = np.zeros((len(poses), 3))
+    ref = SkelReference(built.skel_model)
+    joints = ref.forward(poses, built.betas, trans, pose_correctives=False,
+                         skeleton_mesh=False).joints  # fmt: skip
+    model = built.compile() if model is None else model
+    data = mujoco.MjData(model)
+    body_ids = np.array([model.body(name).id for name in JOINT_NAMES])
+    distance = np.empty((len(poses), len(JOINT_NAMES)))
+    for b, qpos in enumerate(mapping.qpos_from_skel(poses, trans)):
+        data.qpos[:] = qpos
+        mujoco.mj_kinematics(model, data)
+        distance[b] = np.linalg.norm(data.xpos[body_ids] - _mujoco_world(joints[b]), axis=1)
+    millimetres = 1e3 * distance
+    return PoseError(
+        len(poses),
+        {name: float(v) for name, v in zip(JOINT_NAMES, millimetres.max(axis=0), strict=True)},
+        {name: float(v) for name, v in zip(JOINT_NAMES, millimetres.mean(axis=0), strict=True)},
+    )
 
 
 def match_report(
@@ -215,6 +310,10 @@ def match_report(
     model = built.compile() if model is None else model
     data = mujoco.MjData(model)
     body_ids = np.array([model.body(name).id for name in JOINT_NAMES])
+    physics = built.options.get("physics", "exact")
+    fast_error = None
+    if physics == "fast":
+        fast_error = pose_error(built, poses, trans, model=model)
     meshes = PosedMeshes(built, model)
     display = CorrectiveSkin(built, model) if meshes.has_skin else None
     qpos = mapping.qpos_from_skel(poses, trans)
@@ -264,6 +363,9 @@ def match_report(
         coupling_fit_m={fit.slide.name: fit.max_error for fit in built.couplings},
         roundtrip_pose_rad=float(np.abs(back_poses - poses).max()),
         roundtrip_trans_m=float(np.abs(back_trans - trans).max()),
+        targets=targets_for(physics),
+        physics=physics,
+        pose_error=fast_error,
     )
     if checks_the_spec:
         built.report = report  # what built.write() stores in model.json

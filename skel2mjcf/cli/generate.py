@@ -9,6 +9,8 @@ a local process pool (``--jobs``, default min(N, CPU count)) or Ray tasks
 (``--executor ray``), one progress line each with an ETA, then the table of items done,
 skipped (``--resume``), retried and failed. After generation the match report against the
 numpy reference and the falling-body physics check are printed (skip both: ``--no-report``).
+``--physics fast`` writes the learning preset (no coupled slides: its match report states
+the pose error per body instead of matching SKEL exactly).
 """
 
 from __future__ import annotations
@@ -38,6 +40,7 @@ from skel2mjcf.mjcf.actuators import ACTUATOR_KINDS
 from skel2mjcf.mjcf.collision import COLLISION_KINDS
 from skel2mjcf.mjcf.inertia import DEFAULT_DENSITY, format_mass_fraction_table
 from skel2mjcf.mjcf.kinematic_tree import ROOTS
+from skel2mjcf.mjcf.scene import PHYSICS_PRESETS
 from skel2mjcf.skel.model import GENDERS, MODEL_DIR_ENV, ModelFileError, SkelModel
 from skel2mjcf.skel.source import load_model
 from skel2mjcf.validation import InputError
@@ -67,6 +70,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--self-collision", action="store_true", help="let body parts collide with each other"
     )
     parser.add_argument("--actuators", choices=ACTUATOR_KINDS, default="motor")
+    parser.add_argument(
+        "--physics", choices=PHYSICS_PRESETS, default="exact",
+        help="exact: SKEL's spine and scapula translations by coupled slides (poses match "
+        "SKEL); fast: hinges only and frictionless contacts except feet and hands, about "
+        "twice the physics steps per second, poses within centimetres (exact)",
+    )  # fmt: skip
     parser.add_argument(
         "--no-report", action="store_true", help="skip the match report and the physics check"
     )
@@ -177,6 +186,7 @@ def prepare_jobs(args: argparse.Namespace) -> tuple[list[Job], SkelModel]:
         "collision": args.collision,
         "self_collision": args.self_collision,
         "actuators": args.actuators,
+        "physics": args.physics,
         "density": args.density,
         "mass": args.mass,
     }

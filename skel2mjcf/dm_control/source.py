@@ -8,8 +8,8 @@ Either way the walker needs three things, collected in :class:`BodySource`:
   its ``qpos`` is what :class:`skel2mjcf.mjcf.mapping.PoseMapping` produces, and kinematics of a
   separate ``MjData`` on it give reference body positions for tracking;
 - the pose mapping (SKEL ``poses, trans`` <-> kinematic ``qpos``). A model folder does not
-  store it: it is rebuilt from the β, gender and root kept in ``model.json``, kinematics
-  only, and checked against the folder's body positions.
+  store it: it is rebuilt from the β, gender and physics preset kept in ``model.json``,
+  kinematics only, and checked against the folder's body positions.
 """
 
 from __future__ import annotations
@@ -46,12 +46,14 @@ class BodySource:
 
     ``xml`` / ``xml_path``: the MJCF text, or the path of the body file (exactly one is
     set). ``kinematic_model``: the compiled plain-MuJoCo model (free root). ``betas`` (10,),
-    ``gender``. ``mapping_factory`` builds the pose mapping on first use.
+    ``gender``, ``physics`` (the preset, 'exact' or 'fast'). ``mapping_factory`` builds the
+    pose mapping on first use.
     """
 
     kinematic_model: mujoco.MjModel
     betas: np.ndarray
     gender: str
+    physics: str
     mapping_factory: object = field(repr=False)
     xml: str | None = None
     xml_path: Path | None = None
@@ -80,7 +82,8 @@ def source_from_built(built: BuiltModel) -> BodySource:
     """The body of a :class:`~skel2mjcf.mjcf.BuiltModel` (must have ``root='free'``)."""
     model = built.compile()
     _check_free_root(model, "built model")
-    return BodySource(model, np.asarray(built.betas), built.gender, lambda: built.mapping,
+    return BodySource(model, np.asarray(built.betas), built.gender,
+                      built.options.get("physics", "exact"), lambda: built.mapping,
                       xml=built.xml)  # fmt: skip
 
 
@@ -127,11 +130,12 @@ def _folder_files(folder: Path) -> tuple[Path, dict]:
 
 
 def _rebuilt_mapping(
-    model: mujoco.MjModel, betas: np.ndarray, body_model: SkelModel, where: Path
+    model: mujoco.MjModel, betas: np.ndarray, physics: str, body_model: SkelModel, where: Path
 ) -> PoseMapping:
     """The mapping of a kinematics-only rebuild, checked against the folder's bodies."""
     rebuilt = build_from_model(betas, model=body_model, root="free", skin=False, bones=False,
-                    collision=None, actuators="none", keyframes=False)  # fmt: skip
+                               collision=None, actuators="none", keyframes=False,
+                               physics=physics)  # fmt: skip
     check = rebuilt.compile()
     for name in JOINT_NAMES[1:]:
         gap = np.max(np.abs(check.body(name).pos - model.body(name).pos))
@@ -152,7 +156,8 @@ def source_from_folder(
     """The body of a model folder written by ``BuiltModel.write`` (or its ``<name>.xml``).
 
     The pose mapping is rebuilt from ``model.json`` with the SKEL model files in
-    ``model_dir`` (default: ``load_model``'s default).
+    ``model_dir`` (default: ``load_model``'s default); a folder written before the physics
+    presets existed is ``exact``.
     """
     body_file, meta = _folder_files(Path(folder))
     model = mujoco.MjModel.from_xml_path(str(body_file))
@@ -162,9 +167,10 @@ def source_from_folder(
         gender = str(meta["gender"])
     except KeyError as exc:
         raise ModelFolderError(f"{body_file.parent / 'model.json'}: no {exc} entry") from exc
+    physics = str(meta.get("options", {}).get("physics", "exact"))
 
     def mapping() -> PoseMapping:
         body_model = load_model(model_dir, gender)
-        return _rebuilt_mapping(model, betas, body_model, body_file)
+        return _rebuilt_mapping(model, betas, physics, body_model, body_file)
 
-    return BodySource(model, betas, gender, mapping, xml_path=body_file)
+    return BodySource(model, betas, gender, physics, mapping, xml_path=body_file)

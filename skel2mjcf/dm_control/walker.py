@@ -22,8 +22,17 @@ those axes. :attr:`SkelWalker.upright_pose` turns the body to face world +x, the
 direction of dm_control's locomotion arenas.
 
 Joints: :attr:`observable_joints` are the hinges of the SKEL DOFs in SKEL DOF order (43
-with the free root); :attr:`mocap_joints` all joints of the walker (the hinges and the
-coupled spine/scapula slides, in model order), which is what a kinematic pose sets.
+with the free root); :attr:`mocap_joints` all joints of the walker (the hinges and, in
+the ``exact`` physics preset, the coupled spine/scapula slides, in model order), which is
+what a kinematic pose sets.
+
+Physics presets (``physics=``, :data:`skel2mjcf.mjcf.scene.PHYSICS_PRESETS`): ``exact``
+(default) poses the body exactly as SKEL does, with 20 coupled slides held by equality
+constraints; ``fast`` (for learning) has no slides and no equality constraints (hinge
+anchors approximate the spine and scapula translations, to a few centimetres:
+:func:`skel2mjcf.checks.match_report.pose_error`) and frictionless contacts except under
+the feet and hands; it takes about twice the physics steps per second, and 1.5x the
+environment steps of dm_control tasks (``benchmarks/sim_speed.py``).
 """
 
 from __future__ import annotations
@@ -99,11 +108,13 @@ class SkelWalker(legacy_base.Walker):
     Build it from ``betas`` (10,) (default zeros) and ``gender`` with ``skel2mjcf.build``
     (``build_options``: e.g. ``actuators='position'``, ``collision='hulls'``; ``root`` must
     be 'free'), optionally from the SKEL model files in ``model_dir``; or from a generated
-    ``model_folder``; or from an existing ``built`` model. ``name`` is the MJCF model name
-    (the namespace of every element after attaching). ``initializer``: dm_control walker
-    initializer(s), default the upright pose. ``hinge_armature`` (kg·m²) and
-    ``hinge_damping`` (N·m·s/rad) override those of the SKEL DOF hinges (default: the
-    generated model's own).
+    ``model_folder``; or from an existing ``built`` model. ``physics`` is the preset of a
+    body built from ``betas`` ('exact' by default, or 'fast': see the module docstring); a
+    folder or built model has its own, which ``physics`` (if given) must name. ``name`` is
+    the MJCF model name (the namespace of every element after attaching). ``initializer``:
+    dm_control walker initializer(s), default the upright pose. ``hinge_armature``
+    (kg·m²) and ``hinge_damping`` (N·m·s/rad) override those of the SKEL DOF hinges
+    (default: the generated model's own).
     """
 
     def _build(
@@ -117,6 +128,7 @@ class SkelWalker(legacy_base.Walker):
         built=None,
         hinge_armature: float | None = None,
         hinge_damping: float | None = None,
+        physics: str | None = None,
         **build_options: object,
     ) -> None:
         given = [x is not None for x in (betas, model_folder, built)]
@@ -130,7 +142,10 @@ class SkelWalker(legacy_base.Walker):
                                  "not a model_folder")  # fmt: skip
             source = source_from_folder(model_folder, model_dir)
         else:
-            source = source_from_options(betas, gender, model_dir, dict(build_options))
+            options = {**build_options, "physics": physics or "exact"}
+            source = source_from_options(betas, gender, model_dir, options)
+        if physics is not None and physics != source.physics:
+            raise ValueError(f"physics={physics!r}, but the given body is {source.physics!r}")
         self._source: BodySource = source
         self._mjcf_root = source.mjcf_root()
         if name:
@@ -200,6 +215,11 @@ class SkelWalker(legacy_base.Walker):
     @property
     def betas(self) -> np.ndarray:
         return self._source.betas
+
+    @property
+    def physics_preset(self) -> str:
+        """The body's physics preset, 'exact' or 'fast' (see the module docstring)."""
+        return self._source.physics
 
     @property
     def gender(self) -> str:

@@ -23,12 +23,17 @@ from skel2mjcf.mjcf.collision import (
     add_self_collision_excludes,
     collision_geoms,
 )
-from skel2mjcf.mjcf.couplings import CouplingFit, add_couplings, coupled_slides
+from skel2mjcf.mjcf.couplings import (
+    CouplingFit,
+    add_couplings,
+    add_hinge_anchors,
+    coupled_slides,
+)
 from skel2mjcf.mjcf.inertia import DEFAULT_DENSITY, SegmentInertia, segment_inertias
 from skel2mjcf.mjcf.kinematic_tree import ROOTS, KinematicTree, add_kinematic_tree
 from skel2mjcf.mjcf.mapping import PoseMapping
 from skel2mjcf.mjcf.precision import restore_precision
-from skel2mjcf.mjcf.scene import add_keyframes, configure_options
+from skel2mjcf.mjcf.scene import PHYSICS_PRESETS, add_keyframes, configure_options
 from skel2mjcf.mjcf.skin import BODY_SKIN_NAME, add_lbs_skin
 from skel2mjcf.skel.forward import SkelReference
 from skel2mjcf.skel.model import SkelModel
@@ -78,8 +83,13 @@ class BuildOptions:
     mass: float | None = None
     keyframes: bool = True
     name: str | None = None
+    physics: str = "exact"
 
     def __post_init__(self) -> None:
+        if self.physics not in PHYSICS_PRESETS:
+            raise ValueError(
+                f"physics={self.physics!r}: expected one of {', '.join(PHYSICS_PRESETS)}"
+            )
         if self.root not in ROOTS:
             raise ValueError(f"root={self.root!r}: expected one of {', '.join(ROOTS)}")
         if self.collision is not None and self.collision not in COLLISION_KINDS:
@@ -187,7 +197,9 @@ def build_from_model(betas: np.ndarray, model: SkelModel, **options: object) -> 
     ``root`` 'free' | 'fixed'; ``skin``, ``bones`` (bool); ``collision`` 'capsules' | 'hulls'
     | 'bones' | None; ``self_collision``; ``actuators`` 'motor' | 'position' | 'none';
     ``strength`` (scale of the torque table); ``density`` (kg/m³), ``mass`` (total, kg);
-    ``keyframes``; ``name`` (model name, default ``skel_<gender>``).
+    ``keyframes``; ``name`` (model name, default ``skel_<gender>``); ``physics`` 'exact' |
+    'fast' (:data:`skel2mjcf.mjcf.scene.PHYSICS_PRESETS`: coupled slides, or hinge anchors
+    and frictionless contacts except under the feet and hands).
     """
     try:
         opts = BuildOptions(**options)  # type: ignore[arg-type]
@@ -204,9 +216,14 @@ def build_from_model(betas: np.ndarray, model: SkelModel, **options: object) -> 
     classes = _add_classes(spec)
     tree = add_kinematic_tree(spec, joints, dof_axes, root=opts.root, hinge_class=classes["hinge"])
     slides = coupled_slides(ref.spine_arc_lengths(betas)[0], ref.scapula_dims(betas)[0])
-    fits = add_couplings(
-        spec, tree, slides, slide_class=classes["slide"], equality_class=classes["coupling"]
-    )
+    exact = opts.physics == "exact"
+    if exact:
+        fits = add_couplings(
+            spec, tree, slides, slide_class=classes["slide"], equality_class=classes["coupling"]
+        )
+    else:
+        add_hinge_anchors(spec, tree, slides)
+        fits, slides = [], []  # no slides for the mapping to fill
     if opts.skin:
         add_lbs_skin(
             spec, BODY_SKIN_NAME, ref.shaped_vertices(betas)[0], model.skin_template_f,
@@ -223,8 +240,9 @@ def build_from_model(betas: np.ndarray, model: SkelModel, **options: object) -> 
     _set_inertias(tree, inertias, joints)
     if opts.collision is not None:
         add_collision_geoms(
-            spec, collision_geoms(model, betas, opts.collision), joints, opts.self_collision
-        )
+            spec, collision_geoms(model, betas, opts.collision), joints, opts.self_collision,
+            frictionless_floor=not exact,
+        )  # fmt: skip
         if opts.self_collision:
             add_self_collision_excludes(spec)
     hinge_names = [DOF_NAMES[k] for k in tree.hinge_dofs]

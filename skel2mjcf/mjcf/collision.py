@@ -19,6 +19,17 @@ Contacts: by default body geoms collide only with world geoms (the floor), via
 ``contype=2, conaffinity=1`` (two body geoms never match, a default ``1/1`` floor does).
 With self-collision they use ``1/1`` and :func:`add_self_collision_excludes` excludes every
 SKEL parent-child pair and every pair already touching at the rest pose.
+
+Friction: the feet and hands (:data:`FRICTION_JOINTS`), which push the body around, have
+``condim=3`` (sliding friction); every other geom has ``condim=1``. MuJoCo gives a contact
+the larger condim of its two geoms when their priorities are equal, so with the default
+priority 0 a floor of condim 3 (MuJoCo's default, dm_control's arenas) still has friction
+with every segment, and only contacts between two body segments (self-collision) are
+frictionless: one constraint row instead of three, where friction would only make limbs
+stick to each other. With ``frictionless_floor`` (the ``fast`` preset) the ``condim=1``
+geoms also get :data:`FRICTIONLESS_PRIORITY`, above any floor's, so that their own condim
+wins and the trunk and limbs slide frictionlessly on any floor, as only the feet and hands
+need to grip in locomotion.
 """
 
 from __future__ import annotations
@@ -38,6 +49,13 @@ FOOT_BOX_JOINTS = (4, 5, 9, 10)  # calcn_r, toes_r, calcn_l, toes_l
 #: Height (m) above the sole within which a foot's skin counts as its footprint.
 FOOTPRINT_HEIGHT = 0.012
 COLLISION_GROUP = 3  # Menagerie convention: visual geoms in group 2, collision in group 3
+#: SKEL joints whose geoms have sliding friction with anything: the feet and the hands.
+FRICTION_JOINTS = FOOT_BOX_JOINTS + tuple(JOINT_NAMES.index(f"hand_{side}") for side in "rl")
+FRICTION_CONDIM = 3
+FRICTIONLESS_CONDIM = 1
+#: Priority of the frictionless geoms with ``frictionless_floor``: above dm_control's floors
+#: (0) and the tracking scene's floor (1), so that their ``condim`` decides the contact.
+FRICTIONLESS_PRIORITY = 2
 COLLISION_RGBA = (0.5, 0.6, 0.7, 0.3)
 #: contype/conaffinity of body geoms: floor-only, or colliding with each other too.
 FLOOR_ONLY = (2, 1)
@@ -228,13 +246,14 @@ def add_collision_geoms(
     geoms: list[CollisionGeom],
     rest_joints: np.ndarray,
     self_collision: bool = False,
+    frictionless_floor: bool = False,
 ) -> None:
     """Add ``geoms`` to the bodies named after their SKEL joints in ``spec``.
 
     ``rest_joints`` (24, 3) are the rest joint centres J_i; body i's frame has SKEL world
     axes and origin J_i, so a rest-frame point p sits at p - J_i. Geoms get zero density
-    (the inertia comes from :mod:`skel2mjcf.mjcf.inertia`), group 3 and the contact bits
-    described in the module docstring.
+    (the inertia comes from :mod:`skel2mjcf.mjcf.inertia`), group 3, and the contact bits,
+    condim and (with ``frictionless_floor``) priority described in the module docstring.
     """
     contype, conaffinity = SELF_COLLIDING if self_collision else FLOOR_ONLY
     for g in geoms:
@@ -258,6 +277,12 @@ def add_collision_geoms(
             geom.pos = g.pos - origin
             geom.quat = g.quat
         geom.contype, geom.conaffinity = contype, conaffinity
+        if g.joint in FRICTION_JOINTS:
+            geom.condim = FRICTION_CONDIM
+        else:
+            geom.condim = FRICTIONLESS_CONDIM
+            if frictionless_floor:
+                geom.priority = FRICTIONLESS_PRIORITY
         geom.group = COLLISION_GROUP
         geom.density = 0.0
         geom.mass = 0.0

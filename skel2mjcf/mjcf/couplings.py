@@ -18,6 +18,13 @@ rest pose, where all ``qpos0`` are 0) holds each slide: a ``<equality joint>`` w
 driver is one hinge (``x`` = the hinge's MuJoCo angle), else an ``<equality tendon>``
 between a one-joint tendon on the slide and a fixed tendon whose length is the driver.
 Kinematic posing does not use the quartic: :meth:`CoupledSlide.exact` gives the exact value.
+
+The ``fast`` physics preset has no slides: :func:`add_hinge_anchors` moves the anchor of each
+hinge of a translating joint off the joint centre instead, so that rotating about those
+anchors moves the joint centre as close as a rigid rotation can to where the slides would
+put it (a least-squares fit over the joint's DOF ranges, :func:`fit_hinge_anchors`). The
+body orientations stay exact; the positions do not (the spine's translation does not turn
+with its twist, a rotation about an anchor does).
 """
 
 from __future__ import annotations
@@ -27,6 +34,7 @@ from dataclasses import dataclass
 
 import mujoco
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from skel2mjcf.mjcf.kinematic_tree import KinematicTree, offset_body_name
 from skel2mjcf.skel.forward import scapula_offset, spine_offset
@@ -44,6 +52,8 @@ _AXES = np.eye(3)
 FIT_MARGIN = 0.05
 _FIT_NODES = 801
 _CHECK_POINTS = 2001
+#: Grid points per DOF (over its range) on which :func:`fit_hinge_anchors` fits and checks.
+_ANCHOR_GRID = 9
 
 
 @dataclass(frozen=True)
@@ -236,5 +246,72 @@ def add_couplings(
                 name2=driver.name,
             )
         equality.data[:5] = fit.polycoef
+        fits.append(fit)
+    return fits
+
+
+@dataclass(frozen=True)
+class AnchorFit:
+    """Hinge anchors standing in for the slides of one translating joint (``fast`` preset).
+
+    ``hinges``: the joint's hinge names in MuJoCo order (reverse DOF order); ``anchors``
+    (n, 3): each hinge's ``pos`` in the body frame (metres; the parent's axes at rest);
+    ``max_error_m`` / ``rms_error_m``: distance between the joint centre placed by the
+    anchored hinges and by the exact slides, worst and root mean square over the grid of
+    the joint's DOF ranges (this joint alone: errors of joints above it add up below it).
+    """
+
+    joint: int
+    hinges: tuple[str, ...]
+    anchors: np.ndarray
+    max_error_m: float
+    rms_error_m: float
+
+
+def fit_hinge_anchors(
+    joint: int, slides: list[CoupledSlide], hinge_axes: np.ndarray, hinge_scale: np.ndarray
+) -> AnchorFit:
+    """Least-squares anchors of joint ``joint``'s hinges for its ``slides``.
+
+    ``hinge_axes`` (46, 3) are the unit hinge axes (body frame = SKEL world at rest) and
+    ``hinge_scale`` (46,) the SKEL-to-MuJoCo angle factors. MuJoCo turns a body with hinges
+    j1..jn about their anchors p_k, which moves its origin by
+    ``Σ_k R(j1)···R(j(k-1))·(I - R(jk))·p_k`` in the parent frame: linear in the anchors,
+    fitted to the slides' exact offset ``Σ slide·axis`` on a grid of the joint's DOFs.
+    """
+    dofs = list(reversed(JOINT_DOFS[joint]))  # MuJoCo order
+    grids = np.meshgrid(*(np.linspace(*DOF_RANGES[d], _ANCHOR_GRID) for d in dofs))
+    poses = np.zeros((grids[0].size, len(DOF_NAMES)))
+    for dof, grid in zip(dofs, grids, strict=True):
+        poses[:, dof] = grid.ravel()
+    offset = sum(np.outer(s.exact(poses), s.axis) for s in slides if s.joint == joint)
+    columns, turned = [], np.eye(3)
+    for dof in dofs:
+        angle = poses[:, dof, None] * hinge_scale[dof]
+        rotation = Rotation.from_rotvec(angle * hinge_axes[dof]).as_matrix()
+        columns.append(turned @ (np.eye(3) - rotation))
+        turned = turned @ rotation
+    design = np.concatenate(columns, axis=2)  # (samples, 3, 3n)
+    anchors, *_ = np.linalg.lstsq(design.reshape(-1, design.shape[2]), offset.ravel(), rcond=None)
+    error = np.linalg.norm(offset - design @ anchors, axis=1)
+    return AnchorFit(
+        joint, tuple(DOF_NAMES[d] for d in dofs), anchors.reshape(len(dofs), 3),
+        float(error.max()), float(np.sqrt(np.mean(error**2))),
+    )  # fmt: skip
+
+
+def add_hinge_anchors(
+    spec: mujoco.MjSpec, tree: KinematicTree, slides: list[CoupledSlide]
+) -> list[AnchorFit]:
+    """Set the anchors (``pos``) of the hinges of every joint that ``slides`` translate, in
+    place of the slides (``fast`` preset; no slide, tendon or equality is added)."""
+    axes = np.zeros((len(DOF_NAMES), 3))
+    for dof in tree.hinge_dofs:
+        axes[dof] = spec.joint(DOF_NAMES[dof]).axis
+    fits = []
+    for joint in dict.fromkeys(s.joint for s in slides):
+        fit = fit_hinge_anchors(joint, slides, axes, tree.hinge_scale)
+        for name, anchor in zip(fit.hinges, fit.anchors, strict=True):
+            spec.joint(name).pos = anchor
         fits.append(fit)
     return fits

@@ -1,11 +1,17 @@
 """Simulation options, keyframes and the Menagerie-style ``scene.xml`` around a body model.
 
-- :func:`configure_options`: timestep 0.002 s, Newton solver, and the ``implicitfast``
-  integrator when actuators or tendons have velocity-dependent forces (the position
-  actuators' kv, tendon damping), which it integrates stably, else semi-implicit Euler
-  (~10% cheaper per step; joint damping is integrated explicitly, ``eulerdamp`` off);
-  set on the body model itself so that loading ``<name>.xml`` alone simulates the same
-  way.
+- :data:`PHYSICS_PRESETS`: ``exact`` (the default: the spine and scapula translate through
+  coupled slides held by equality constraints, poses match SKEL exactly) or ``fast`` (for
+  learning: no slides and no equality constraints, the translations approximated by hinge
+  anchors, :func:`skel2mjcf.mjcf.couplings.add_hinge_anchors`, and frictionless contacts
+  except under the feet and hands, :func:`skel2mjcf.mjcf.collision.add_collision_geoms`).
+- :func:`configure_options`: timestep 0.002 s, Newton solver with a dense constraint
+  Jacobian, and the ``implicitfast`` integrator when actuators or tendons have
+  velocity-dependent forces (the position actuators' kv, tendon damping), which it
+  integrates stably, else semi-implicit Euler (~10% cheaper per step; joint damping is
+  integrated explicitly, ``eulerdamp`` off); set on the body model itself so that loading
+  ``<name>.xml`` alone simulates the same way (and, in a dm_control arena, the options the
+  arena leaves unset).
 - :func:`add_keyframes`: ``rest`` (``qpos0``, the SKEL rest pose q = 0) and ``stand`` (a
   pose inside every joint range, raised so that the lowest collision geom touches z = 0).
 - :func:`scene_xml`: floor plane with a checker texture, light, gradient skybox, including
@@ -19,6 +25,7 @@ import numpy as np
 
 TIMESTEP = 0.002  # s
 FLOOR_NAME = "floor"
+PHYSICS_PRESETS = ("exact", "fast")
 
 
 def has_velocity_forces(spec: mujoco.MjSpec) -> bool:
@@ -43,6 +50,12 @@ def configure_options(spec: mujoco.MjSpec) -> None:
     spec.option.solver = mujoco.mjtSolver.mjSOL_NEWTON
     spec.option.iterations = 50
     spec.option.ls_iterations = 20
+    # MuJoCo picks a sparse Jacobian from nv = 60 on (this body: nv 69 with the coupled
+    # slides). Dense is faster for this body: ~1.6x the steps per second in the physics
+    # check's fall, ~1.9x in dm_control's Floor arena, whose noslip needs the projected
+    # matrix J·M⁻¹·Jᵀ of the ~70 constraint rows (the 20 couplings, limits, contacts), 3x
+    # cheaper dense (benchmarks/sim_speed.py). Same solution up to round-off.
+    spec.option.jacobian = mujoco.mjtJacobian.mjJAC_DENSE
     # The hinge damping (1 N·m·s/rad) is small enough for explicit integration even on the
     # lightest segment (h·d/I ≈ 0.002·1/0.011 ≈ 0.2, stable below 2), so Euler skips the
     # extra factorisation of implicit damping: about 7 % more steps per second.
