@@ -50,9 +50,14 @@ class DriftCheck:
     def format_line(self) -> str:
         status = "ok" if self.passed else "FAILED"
         warn = ", ".join(f"{k}={v}" for k, v in self.warnings.items()) or "none"
+        drift = (
+            f"max coupled-slide drift {self.max_drift_m:.3e} m ({self.worst_slide}; target "
+            f"{self.target_m:.0e} m)"
+            if self.worst_slide
+            else "no coupled slides"
+        )
         return (
-            f"physics check ({self.seconds:g} s fall, actuators off): max coupled-slide drift "
-            f"{self.max_drift_m:.3e} m ({self.worst_slide}; target {self.target_m:.0e} m), "
+            f"physics check ({self.seconds:g} s fall, actuators off): {drift}, "
             f"NaN: {'yes' if self.nan else 'no'}, solver warnings: {warn} -> {status}"
         )
 

@@ -1,4 +1,4 @@
-"""``build()``: the MuJoCo model (an ``MjSpec``) of one SKEL body shape, and its pose mapping.
+"""``build_from_model()``: one SKEL body shape's MuJoCo model (an ``MjSpec``), its pose mapping.
 
 Stages, each its own module: the kinematic tree (bodies, hinges), the coupled spine and
 scapula slides, the skin, the bone meshes, then the physical properties (inertia,
