@@ -40,6 +40,11 @@ MODULES: dict[str, tuple[str, ...]] = {
         "tests/test_reference_by_hand.py",
         "tests/test_reference_body_models.py",
     ),
+    "skel2mjcf/skel/blending.py": (
+        "tests/test_reference_blending.py",
+        "tests/test_reference.py",
+        "tests/test_reference_by_hand.py",
+    ),
     "skel2mjcf/mjcf/mapping.py": (
         "tests/test_mapping_roundtrip.py::test_non_unit_axes_scale_the_hinge_angle",
         "tests/test_mapping_roundtrip.py::test_pelvis_axes_far_from_orthonormal_are_refused",

@@ -1,8 +1,10 @@
 """The SKEL forward function in plain numpy: the project's reference for correctness.
 
-Implements skel2mjcf/SKEL_MATH.md §4 exactly, quirks included, in float64 and vectorised
-over a batch of frames (no Python loop over frames). Frames and units: the SKEL world
-frame (Y up, the body faces +Z, its left is +X), metres, radians.
+Implements skel2mjcf/SKEL_MATH.md §4 exactly, quirks included, in float64 (or, on request,
+with the vertices in float32) and vectorised over a batch of frames (no Python loop over
+frames). Frames and units: the SKEL world frame (Y up, the body faces +Z, its left is +X),
+metres, radians. The skeleton mesh is posed by gathering its vertices by bone
+(:class:`~skel2mjcf.skel.blending.BoneMeshPlan`), not by dense blending.
 
 Besides :meth:`SkelReference.forward`, the shape-only quantities the MJCF builder needs
 (rest joints, bone orientations ``Rk``, per-DOF joint axes, spine arc lengths, scapula
@@ -17,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from skel2mjcf.skel.blending import BoneMeshPlan, blend_chunk, chunk_frames
 from skel2mjcf.skel.model import NUM_POSE_FEATURES, NUM_SKIN_VERTS, SkelModel
 from skel2mjcf.skel.skeleton import (
     DOF_AXIS_LOCAL,
@@ -29,17 +32,17 @@ from skel2mjcf.skel.skeleton import (
     NUM_JOINTS,
     SMPL_CORRESP,
 )
-from skel2mjcf.validation import finite_batch
+from skel2mjcf.validation import InputError, finite_batch
 
 _EPS_ALIGN = 2.220446e-16
 _SPINE_SMALL_ANGLE = 1e-5
 _PELVIS_NEWTON_STEPS = 3
-#: Bytes one blending chunk may use for its per-vertex transforms: small enough to stay in
-#: cache (about 12 frames of a 6890-vertex skin), large enough for efficient BLAS products.
-_BLEND_CHUNK_BYTES = 8 * 2**20
-#: Bytes of rest-pose skins ``v_pd`` made by one product with the shape / corrective basis
-#: (about 150 frames): large groups read the basis rarely, and bound peak memory.
+_NEXT, _PREV = [1, 2, 0], [2, 0, 1]  # cyclic successor / predecessor of each axis
+#: Bytes of rest-pose skins ``v_pd`` made by one product with the corrective basis (about
+#: 150 float64 frames): large groups read the basis rarely, and bound peak memory.
 _REST_GROUP_BYTES = 24 * 2**20
+#: The float dtypes :meth:`SkelReference.forward` computes in.
+FORWARD_DTYPES = (np.dtype(np.float64), np.dtype(np.float32))
 
 # Bone-scale overrides measured on the skin (skel2mjcf/SKEL_MATH.md §4.9):
 # (joint, bone axis, world axis, vertex 1, vertex 2).
@@ -56,6 +59,12 @@ _THORAX_DEPTH = (3027, 3495, 3506)  # upper back, chest front, sternum
 _SCALE_VERTICES = np.array(
     sorted({v for *_, a, b in _VERTEX_SCALES for v in (a, b)} | set(_THORAX_DEPTH))
 )
+# Every measured ratio as (vertex 1, vertex 2, world axis): the overrides above, then the
+# thorax depths back - chest front and back - sternum.
+_SCALE_PAIRS = [(a, b, axis) for *_, axis, a, b in _VERTEX_SCALES] + [
+    (_THORAX_DEPTH[0], _THORAX_DEPTH[1], 2),
+    (_THORAX_DEPTH[0], _THORAX_DEPTH[2], 2),
+]
 
 
 def axis_angle_rotation(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
@@ -138,7 +147,8 @@ def align_vectors(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     with np.errstate(invalid="ignore", divide="ignore"):
         a_hat = a / np.linalg.norm(a, axis=-1, keepdims=True)
         b_hat = b / np.linalg.norm(b, axis=-1, keepdims=True)
-        v = np.cross(a_hat, b_hat)
+        # â×b̂ component by component (as np.cross computes it, without its overhead).
+        v = a_hat[..., _NEXT] * b_hat[..., _PREV] - a_hat[..., _PREV] * b_hat[..., _NEXT]
         c = np.sum(a_hat * b_hat, axis=-1)
         s = np.linalg.norm(v, axis=-1) + _EPS_ALIGN
         zero = np.zeros_like(c)
@@ -255,51 +265,6 @@ def _homogeneous(rot: np.ndarray, trans: np.ndarray) -> np.ndarray:
     return np.concatenate([rot, trans[..., None]], axis=-1)
 
 
-def _blend_chunk(
-    weights_t: np.ndarray, transforms: np.ndarray, points: np.ndarray, out: np.ndarray
-) -> None:
-    """LBS of one small chunk of frames into ``out`` (b, 3, V), coordinate-major.
-
-    ``weights_t`` (J, V), ``transforms`` (b, J, 3, 4), ``points`` (b or 1, 3, V). The
-    per-vertex transforms come from one BLAS product; the chunk is small enough that they
-    stay in cache for the multiply-adds.
-    """
-    b, num_bones = transforms.shape[:2]
-    flat = transforms.reshape(b, num_bones, 12).transpose(0, 2, 1).reshape(b * 12, num_bones)
-    # Row 12·f + 4·r + c of the product is entry (r, c) of frame f's per-vertex transforms.
-    per_vertex = (flat @ weights_t).reshape(b, 3, 4, -1)
-    np.multiply(per_vertex[:, :, 0], points[:, 0:1], out=out)
-    out += per_vertex[:, :, 3]
-    for col in (1, 2):
-        out += per_vertex[:, :, col] * points[:, col : col + 1]
-
-
-def _chunk_frames(num_verts: int) -> int:
-    """Frames per blending chunk: their per-vertex transforms fill :data:`_BLEND_CHUNK_BYTES`."""
-    return max(1, _BLEND_CHUNK_BYTES // (num_verts * 12 * 8))
-
-
-def blend_transforms(weights: np.ndarray, transforms: np.ndarray, points: np.ndarray) -> np.ndarray:
-    """Linear blend skinning: ``Σ_i weights[v, i] · transforms[b, i] · [points[b, v]; 1]``
-    (skel2mjcf/SKEL_MATH.md §4.8, §4.9).
-
-    Coordinates are stored coordinate-major ("structure of arrays") so that every step
-    runs on contiguous planes: ``points`` is (B or 1, 3, V), the result (B, 3, V).
-    ``weights`` (V, J), ``transforms`` (B, J, 3, 4). Frames are blended in small chunks
-    (see :func:`_blend_chunk`), which bounds peak memory and keeps the work in cache.
-    """
-    batch = transforms.shape[0]
-    num_verts = weights.shape[0]
-    weights_t = np.ascontiguousarray(weights.T)
-    out = np.empty((batch, 3, num_verts))
-    chunk = _chunk_frames(num_verts)
-    for start in range(0, batch, chunk):
-        stop = min(batch, start + chunk)
-        pts = points[start:stop] if points.shape[0] == batch else points
-        _blend_chunk(weights_t, transforms[start:stop], pts, out[start:stop])
-    return out
-
-
 @dataclass(frozen=True)
 class ShapeState:
     """Shape-dependent (pose-free) quantities for a batch of β, in the SKEL world frame."""
@@ -309,6 +274,40 @@ class ShapeState:
     local_offsets: np.ndarray  # (B, 24, 3) J_ (J_0 = J_0, else J_i - J_parent)
     bone_orientations: np.ndarray  # (B, 24, 3, 3) Rk
     joint_frames: np.ndarray  # (B, 24, 3, 3) M = Rk · Raᵀ
+
+
+@dataclass(frozen=True)
+class _VertexBases:
+    """The model's per-vertex arrays in one float dtype, coordinate-major (index ``c·V + v``
+    for coordinate ``c`` of vertex ``v``), so that blending works on contiguous planes."""
+
+    template: np.ndarray  # (3, 6890) the skin template T, m
+    shapedirs: np.ndarray  # (10, 3·6890) the shape basis
+    posedirs: np.ndarray  # (F, 3·6890) the corrective basis of the used pose features
+    skin_weights_t: np.ndarray  # (24, 6890) the skin weights, transposed
+    bones: BoneMeshPlan  # the skeleton mesh
+
+    def astype(self, dtype: np.dtype) -> _VertexBases:
+        """The same arrays in ``dtype``."""
+        return _VertexBases(
+            template=self.template.astype(dtype),
+            shapedirs=self.shapedirs.astype(dtype),
+            posedirs=self.posedirs.astype(dtype),
+            skin_weights_t=self.skin_weights_t.astype(dtype),
+            bones=self.bones.astype(dtype),
+        )
+
+
+def forward_dtype(dtype: object) -> np.dtype:
+    """``dtype`` as one of :data:`FORWARD_DTYPES`; raises :class:`InputError` otherwise."""
+    message = f"dtype must be float64 or float32, got {dtype!r}"
+    try:
+        resolved = np.dtype(dtype)
+    except TypeError as exc:
+        raise InputError(message) from exc
+    if resolved not in FORWARD_DTYPES:
+        raise InputError(message)
+    return resolved
 
 
 @dataclass(frozen=True)
@@ -340,28 +339,37 @@ class SkelReference:
         self._levels = _depth_levels(model.parents)
         template = model.skin_template_v
         shapedirs = model.shapedirs
-        # Coordinate-major ("c·V + v") bases, so that blending works on contiguous planes.
-        self._template_soa = np.ascontiguousarray(template.T)  # (3, V)
-        self._shapedirs_t = np.ascontiguousarray(
-            shapedirs.transpose(2, 1, 0).reshape(NUM_BETAS, -1)
-        )
+        shapedirs_t = shapedirs.transpose(2, 1, 0).reshape(NUM_BETAS, -1)
         self._joint_template = model.J_regressor_osim @ template  # (24, 3)
         self._joint_dirs = np.einsum("jv,vcb->bjc", model.J_regressor_osim, shapedirs)
         # SMPL slots no SKEL joint writes keep Rs = I: their features are always zero.
         slots = sorted(set(SMPL_CORRESP.tolist()) - {0})
         self._feature_cols = np.concatenate([np.arange(9 * (s - 1), 9 * s) for s in slots])
         posedirs_t = model.posedirs.transpose(2, 1, 0).reshape(NUM_POSE_FEATURES, -1)
-        # One basis for shape and correctives: v_pd = T + [β, features] · basis.
-        self._rest_basis = np.ascontiguousarray(
-            np.concatenate([self._shapedirs_t, posedirs_t[self._feature_cols]])
+        wide = _VertexBases(
+            template=np.ascontiguousarray(template.T),
+            shapedirs=np.ascontiguousarray(shapedirs_t),
+            posedirs=np.ascontiguousarray(posedirs_t[self._feature_cols]),
+            skin_weights_t=np.ascontiguousarray(model.skin_weights.T),
+            bones=BoneMeshPlan.build(
+                model.skel_template_v, model.skel_weights, model.skel_weights_rigid
+            ),
         )
-        self._skin_weights_t = np.ascontiguousarray(model.skin_weights.T)
-        self._skel_template_soa = np.ascontiguousarray(model.skel_template_v.T)[None]  # (1, 3, Nk)
+        # float32 copies are made on first use.
+        self._bases: dict[np.dtype, _VertexBases] = {FORWARD_DTYPES[0]: wide}
         self._apose_rot = model.apose_rel_transfo[:, :3, :3]
         self._apose_trans = model.apose_rel_transfo[:, :3, 3]
         self._base_rot = model.per_joint_rot
         self._scale_template = template[_SCALE_VERTICES]
         self._scale_dirs = shapedirs[_SCALE_VERTICES]
+        row = {v: r for r, v in enumerate(_SCALE_VERTICES.tolist())}
+        self._scale_rows = np.array([[row[a], row[b]] for a, b, _ in _SCALE_PAIRS]).T  # (2, 9)
+        self._scale_axes = np.array([axis for *_, axis in _SCALE_PAIRS])
+        first, second = self._scale_rows
+        self._scale_rest = (
+            self._scale_template[first, self._scale_axes]
+            - self._scale_template[second, self._scale_axes]
+        )
         self._axis_norms = np.linalg.norm(DOF_AXIS_LOCAL, axis=-1)
         unit = DOF_AXIS_LOCAL / self._axis_norms[:, None]
         self._axis_cross = np.cross(unit[:, None, :], -np.eye(3)[None])  # [â]× per DOF
@@ -378,21 +386,38 @@ class SkelReference:
 
     def shaped_vertices(self, betas: np.ndarray) -> np.ndarray:
         """``v_shaped = T + shapedirs · β`` (B, 6890, 3) (skel2mjcf/SKEL_MATH.md §4.1)."""
-        return self._shaped_soa(self._betas(betas)).transpose(0, 2, 1)
+        return self._shaped_soa(self._betas(betas), self._vertex_bases()).transpose(0, 2, 1)
 
-    def _shaped_soa(self, betas: np.ndarray) -> np.ndarray:
-        """``v_shaped`` coordinate-major, (B, 3, 6890)."""
-        return self._template_soa + (betas @ self._shapedirs_t).reshape(-1, 3, NUM_SKIN_VERTS)
+    def _vertex_bases(self, dtype: np.dtype = FORWARD_DTYPES[0]) -> _VertexBases:
+        """The per-vertex arrays in ``dtype`` (one of :data:`FORWARD_DTYPES`)."""
+        if dtype not in self._bases:
+            self._bases[dtype] = self._bases[FORWARD_DTYPES[0]].astype(dtype)
+        return self._bases[dtype]
+
+    @staticmethod
+    def _shaped_soa(betas: np.ndarray, bases: _VertexBases) -> np.ndarray:
+        """``v_shaped`` coordinate-major, (B, 3, 6890), in the dtype of ``bases``."""
+        shaped = (betas.astype(bases.shapedirs.dtype, copy=False) @ bases.shapedirs).reshape(
+            -1, 3, NUM_SKIN_VERTS
+        )
+        shaped += bases.template
+        return shaped
 
     def rest_joints(self, betas: np.ndarray) -> np.ndarray:
         """Rest joints ``J = J_regressor_osim · v_shaped`` (B, 24, 3) (SKEL_MATH.md §4.2)."""
-        betas = self._betas(betas)
+        return self._rest_joints(self._betas(betas))
+
+    def _rest_joints(self, betas: np.ndarray) -> np.ndarray:
+        """:meth:`rest_joints` of validated (B, 10) ``betas``."""
         return self._joint_template + np.einsum("Bb,bjc->Bjc", betas, self._joint_dirs)
 
     def shape_state(self, betas: np.ndarray) -> ShapeState:
         """All shape-dependent kinematic quantities for a batch of β."""
-        betas = self._betas(betas)
-        joints = self.rest_joints(betas)
+        return self._shape_state(self._betas(betas))
+
+    def _shape_state(self, betas: np.ndarray) -> ShapeState:
+        """:meth:`shape_state` of validated (B, 10) ``betas``."""
+        joints = self._rest_joints(betas)
         offsets = joints.copy()
         offsets[:, 1:] -= joints[:, self.parents[1:]]
         rk = rest_bone_orientations(offsets, self._apose_trans, self._base_rot, self.children)
@@ -439,17 +464,12 @@ class SkelReference:
         scale[:, 11] = np.abs(state.local_offsets[:, 11, 1]) / np.abs(self._apose_trans[11, 1])
         scale = np.repeat(scale[..., None], 3, axis=-1)
         shaped = self._scale_template + np.einsum("vcb,Bb->Bvc", self._scale_dirs, state.betas)
-        row = {v: r for r, v in enumerate(_SCALE_VERTICES)}
-
-        def ratio_along(v1: int, v2: int, axis: int) -> np.ndarray:
-            now = shaped[:, row[v1], axis] - shaped[:, row[v2], axis]
-            rest = self._scale_template[row[v1], axis] - self._scale_template[row[v2], axis]
-            return now / rest
-
-        for joint, bone_axis, world_axis, v1, v2 in _VERTEX_SCALES:
-            scale[:, joint, bone_axis] = ratio_along(v1, v2, world_axis)
-        back, chest, sternum = _THORAX_DEPTH
-        scale[:, 12, 0] = np.minimum(ratio_along(back, chest, 2), ratio_along(back, sternum, 2))
+        (first, second), axes = self._scale_rows, self._scale_axes
+        ratios = (shaped[:, first, axes] - shaped[:, second, axes]) / self._scale_rest
+        count = len(_VERTEX_SCALES)
+        joints, bone_axes = np.array(_VERTEX_SCALES)[:, :2].T
+        scale[:, joints, bone_axes] = ratios[:, :count]
+        scale[:, 12, 0] = np.minimum(ratios[:, count], ratios[:, count + 1])
         scale[:, 11, 0] = scale[:, 12, 0]
         return scale
 
@@ -465,8 +485,7 @@ class SkelReference:
 
     def _aligned_skeleton_soa(self, state: ShapeState) -> np.ndarray:
         """``v_align`` coordinate-major, (B, 3, Nk)."""
-        transforms = self._align_transforms(state)
-        return blend_transforms(self.model.skel_weights_rigid, transforms, self._skel_template_soa)
+        return self._vertex_bases().bones.pose(self._align_transforms(state), None)
 
     # ------------------------------------------------------------------------- posing
     def local_rotations(self, state: ShapeState, poses: np.ndarray) -> np.ndarray:
@@ -491,8 +510,8 @@ class SkelReference:
         """``t_i = J_i`` plus the spine and scapula offsets (B, 24, 3), parent frame (§4.5)."""
         trans = np.broadcast_to(state.local_offsets, poses.shape[:1] + (NUM_JOINTS, 3)).copy()
         lengths = _spine_arc_lengths(state.rest_joints)
-        for column, (joint, bend, ext) in enumerate(SPINE_OFFSET_DOFS):
-            trans[:, joint] += spine_offset(poses[:, bend], poses[:, ext], lengths[:, column])
+        joints, bends, extensions = np.array(SPINE_OFFSET_DOFS).T
+        trans[:, joints] += spine_offset(poses[:, bends], poses[:, extensions], lengths)
         dims = _scapula_dims(state.rest_joints)
         for side, joint, abduction, elevation in SCAPULA_OFFSET_DOFS:
             trans[:, joint] += scapula_offset(
@@ -512,7 +531,7 @@ class SkelReference:
         ``G`` of :meth:`forward` for these poses, when already computed.
         """
         poses = finite_batch("poses", poses, NUM_DOFS)
-        state = self.shape_state(self._betas(betas, poses.shape[0]))
+        state = self._shape_state(self._betas(betas, poses.shape[0]))
         glob = joint_transforms
         if glob is None:
             glob = self.global_transforms(
@@ -557,40 +576,51 @@ class SkelReference:
         """The pose features that can be nonzero (B, F), in the order of the basis rows."""
         return self.pose_features(rot)[:, self._feature_cols]
 
-    def _rest_soa(self, betas: np.ndarray, features: np.ndarray | None) -> np.ndarray:
-        """``v_pd = T + shapedirs·β (+ posedirs·features)`` coordinate-major (b, 3, 6890).
-
-        ``betas`` (b or 1, 10); ``features`` (b, F) from :meth:`_used_features`, or None
-        for no correctives (then the result has as many rows as ``betas``).
-        """
-        if features is None:
-            return self._shaped_soa(betas)
-        coeff = np.concatenate(
-            [np.broadcast_to(betas, (len(features), NUM_BETAS)), features], axis=1
-        )
-        rest = coeff @ self._rest_basis
-        rest += self._template_soa.reshape(-1)
-        return rest.reshape(-1, 3, NUM_SKIN_VERTS)
+    @staticmethod
+    def _corrected_soa(shaped: np.ndarray, features: np.ndarray, bases: _VertexBases) -> np.ndarray:
+        """``v_pd = v_shaped + posedirs·features`` coordinate-major (b, 3, 6890), in the dtype
+        of ``bases``. ``shaped`` (b or 1, 3, 6890); ``features`` (b, F) from
+        :meth:`_used_features`."""
+        rest = features.astype(bases.posedirs.dtype, copy=False) @ bases.posedirs
+        rest = rest.reshape(-1, 3, NUM_SKIN_VERTS)
+        rest += shaped
+        return rest
 
     def _skin_soa(
-        self, betas: np.ndarray, features: np.ndarray | None, skinning: np.ndarray
+        self,
+        shaped: np.ndarray,
+        features: np.ndarray | None,
+        skinning: np.ndarray,
+        bases: _VertexBases,
+        trans: np.ndarray | None,
     ) -> np.ndarray:
-        """The posed skin (B, 3, 6890) without ``trans``. Groups of frames build their
-        ``v_pd`` with one product against the stacked shape / corrective basis, then blend it
-        in cache-sized chunks; no (B, 3, 6890) intermediate is stored."""
+        """The posed skin (B, 3, 6890) plus ``trans`` (B, 3) when given, in the dtype of
+        ``bases``, from ``v_shaped`` (B or 1, 3, 6890) and the corrective ``features``
+        (B, F), or None for none. Groups of frames build their ``v_pd`` with one product
+        against the corrective basis, then blend it in cache-sized chunks; no (B, 3, 6890)
+        intermediate is stored."""
         batch = skinning.shape[0]
-        out = np.empty((batch, 3, NUM_SKIN_VERTS))
-        shared = features is None and len(betas) == 1
-        group = batch if shared else max(1, _REST_GROUP_BYTES // (NUM_SKIN_VERTS * 3 * 8))
-        chunk = _chunk_frames(NUM_SKIN_VERTS)
+        dtype = bases.template.dtype
+        out = np.empty((batch, 3, NUM_SKIN_VERTS), dtype=dtype)
+        skinning = skinning.astype(dtype, copy=False)
+        group_bytes = NUM_SKIN_VERTS * 3 * dtype.itemsize
+        group = batch if features is None else max(1, _REST_GROUP_BYTES // group_bytes)
+        chunk = chunk_frames(NUM_SKIN_VERTS, dtype.itemsize)
         for first in range(0, batch, group):
             rows = slice(first, min(batch, first + group))
-            rows_betas = betas[rows] if len(betas) > 1 else betas
-            rest = self._rest_soa(rows_betas, None if features is None else features[rows])
+            rest = shaped[rows] if len(shaped) > 1 else shaped
+            if features is not None:
+                rest = self._corrected_soa(rest, features[rows], bases)
             for start in range(first, rows.stop, chunk):
                 stop = min(rows.stop, start + chunk)
-                points = rest if shared else rest[start - first : stop - first]
-                _blend_chunk(self._skin_weights_t, skinning[start:stop], points, out[start:stop])
+                points = rest if len(rest) == 1 else rest[start - first : stop - first]
+                blend_chunk(
+                    bases.skin_weights_t,
+                    skinning[start:stop],
+                    points,
+                    out[start:stop],
+                    None if trans is None else trans[start:stop],
+                )
         return out
 
     def corrected_vertices(self, poses: np.ndarray, betas: np.ndarray) -> np.ndarray:
@@ -602,8 +632,10 @@ class SkelReference:
         """
         poses = finite_batch("poses", poses, NUM_DOFS)
         betas = self._betas(betas, poses.shape[0])
-        rot = self.local_rotations(self.shape_state(betas), poses)
-        return self._rest_soa(betas, self._used_features(rot)).transpose(0, 2, 1)
+        rot = self.local_rotations(self._shape_state(betas), poses)
+        bases = self._vertex_bases()
+        shaped = self._shaped_soa(betas, bases)
+        return self._corrected_soa(shaped, self._used_features(rot), bases).transpose(0, 2, 1)
 
     def forward(
         self,
@@ -614,19 +646,29 @@ class SkelReference:
         pose_correctives: bool = True,
         skeleton_mesh: bool = True,
         skin: bool = True,
+        dtype: object = np.float64,
     ) -> SkelOutput:
         """Pose the model: ``poses`` (B, 46) rad, ``betas`` (10,) or (B, 10), ``trans`` (B, 3) m.
 
-        Any float dtype is accepted; everything is computed in float64. ``skin=False``
-        skips the skin (joints only); ``skeleton_mesh=False`` skips the bone mesh.
+        Inputs of any float dtype are accepted. ``skin=False`` skips the skin (joints only);
+        ``skeleton_mesh=False`` skips the bone mesh. ``dtype``: ``np.float64`` (the
+        default) computes everything in float64. ``np.float32`` trades the last digits for
+        speed: the kinematic chain (24 transforms per frame) is still computed in float64,
+        the vertices (shape and corrective products, skinning, bone mesh) in float32, and
+        every output array is float32; positions stay within 1e-5 m of float64 (at most
+        5.2e-7 m on the bundled stand-in, both genders, over 1024 poses within
+        ``DOF_RANGES``, β ~ N(0, 2²) and ``trans`` ~ N(0, 1) m); rotations within 3e-8.
         """
+        dtype = forward_dtype(dtype)
+        bases = self._vertex_bases(dtype)
         poses = finite_batch("poses", poses, NUM_DOFS, None)
         batch = poses.shape[0]
         betas = self._betas(betas, batch)
         if len(betas) > 1 and np.all(betas == betas[0]):
             betas = betas[:1]  # one body shape: compute the shape-dependent part once
-        trans = np.zeros((1, 3)) if trans is None else finite_batch("trans", trans, 3, batch)
-        state = self.shape_state(betas)
+        if trans is not None:
+            trans = np.broadcast_to(finite_batch("trans", trans, 3, batch), (batch, 3))
+        state = self._shape_state(betas)
         rot = self.local_rotations(state, poses)
         glob = self.global_transforms(rot, self.local_translations(state, poses))
         glob_rot, glob_pos = glob[..., :3, :3], glob[..., :3, 3]
@@ -638,23 +680,20 @@ class SkelReference:
 
         v_shaped = skin_verts = skel_verts = None
         if skin:
-            shaped = self._shaped_soa(betas)
+            shaped = self._shaped_soa(betas, bases)
             v_shaped = np.broadcast_to(shaped, (batch, 3, NUM_SKIN_VERTS)).transpose(0, 2, 1)
             features = self._used_features(rot) if pose_correctives else None
-            skin = self._skin_soa(betas, features, skinning)
-            skin += trans[:, :, None]
-            skin_verts = skin.transpose(0, 2, 1)
+            skin_verts = self._skin_soa(shaped, features, skinning, bases, trans).transpose(0, 2, 1)
         if skeleton_mesh:
-            aligned = self._aligned_skeleton_soa(state)
-            skel = blend_transforms(self.model.skel_weights, skinning, aligned)
-            skel += trans[:, :, None]
+            skel = bases.bones.pose(self._align_transforms(state), skinning, trans)
             skel_verts = skel.transpose(0, 2, 1)
+        joints = glob_pos if trans is None else glob_pos + trans[:, None]
         return SkelOutput(
-            joints=glob_pos + trans[:, None],
-            joints_ori=glob_rot @ state.bone_orientations,
-            joint_transforms=glob,
-            local_rotations=rot,
-            rest_joints=rest_joints,
+            joints=joints.astype(dtype),
+            joints_ori=(glob_rot @ state.bone_orientations).astype(dtype, copy=False),
+            joint_transforms=glob.astype(dtype, copy=False),
+            local_rotations=rot.astype(dtype, copy=False),
+            rest_joints=rest_joints.astype(dtype, copy=False),
             v_shaped=v_shaped,
             skin_verts=skin_verts,
             skel_verts=skel_verts,
