@@ -73,8 +73,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--physics", choices=PHYSICS_PRESETS, default="exact",
         help="exact: SKEL's spine and scapula translations by coupled slides (poses match "
-        "SKEL); fast: hinges only and frictionless contacts except feet and hands, about "
-        "twice the physics steps per second, poses within centimetres (exact)",
+        "SKEL); fast: hinges only, and only feet and hands with friction on the floor, about "
+        "twice the physics steps per second, upper-body joints within centimetres of SKEL's "
+        "(default: exact)",
     )  # fmt: skip
     parser.add_argument(
         "--no-report", action="store_true", help="skip the match report and the physics check"
