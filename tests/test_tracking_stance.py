@@ -3,10 +3,8 @@
 from __future__ import annotations
 
 import numpy as np
-from tracking_fixtures import walk_body
+from tracking_fixtures import crouch, walk_body
 
-from skel2mjcf.mjcf.scene import lowest_collision_z
-from skel2mjcf.skel.skeleton import DOF_NAMES
 from skel2mjcf.tracking.balance import FOOT, SIDES
 from skel2mjcf.tracking.reference import body_frames
 from skel2mjcf.tracking.stance import (
@@ -26,28 +24,13 @@ from skel2mjcf.tracking.tracker import scene_model
 HOVER = 0.015  # m above the floor: a stance foot as high as a shod runner's can be
 
 
-def _crouch(steps: int = 60) -> np.ndarray:
-    """The walk body's stand keyframe with hips and knees bent (a runner's stance leg; the
-    left knee more, so that the left foot is the higher), held still with the right foot
-    :data:`HOVER` above the floor (qpos rows)."""
-    body = walk_body()
-    model, _ = scene_model(body)
-    qpos = body.compile().key("stand").qpos.copy()
-    for side, knee in zip(SIDES, (0.8, 0.85), strict=True):
-        for dof, angle in ((f"hip_flexion_{side}", 0.4), (f"knee_angle_{side}", knee)):
-            k = DOF_NAMES.index(dof)
-            qpos[body.mapping.hinge_adr[k]] = angle * body.mapping.hinge_scale[k]
-    qpos[2] += HOVER - lowest_collision_z(model, qpos)  # the free joint's height
-    return np.repeat(qpos[None], steps, axis=0)
-
-
 def test_hovering_stance_feet_are_lowered_onto_the_floor() -> None:
     """A crouch whose lower foot hovers 15 mm above the floor, held still, is followed with
     that foot on it (within 1 mm), the other foot (higher: double support, the lower foot
     carries the body) and the pelvis where they were."""
     body = walk_body()
     model, _ = scene_model(body)
-    qpos = _crouch()
+    qpos = crouch(HOVER, 60)
     dt = model.opt.timestep
     frames = body_frames(model, qpos)
     planted = planted_stance(model, body.mapping, qpos, frames, dt)
@@ -72,7 +55,7 @@ def test_sliding_stance_foot_is_held_where_it_stood() -> None:
     body = walk_body()
     model, _ = scene_model(body)
     dt = model.opt.timestep
-    qpos = _crouch()
+    qpos = crouch(HOVER, 60)
     qpos[:, 0] += 0.05 * dt * np.arange(len(qpos))  # the free joint's x
     frames = body_frames(model, qpos)
     held = body_frames(model, planted_stance(model, body.mapping, qpos, frames, dt))[0]

@@ -6,10 +6,8 @@ from __future__ import annotations
 
 import mujoco
 import numpy as np
-from tracking_fixtures import walk_body
+from tracking_fixtures import crouch, walk_body
 
-from skel2mjcf.mjcf.scene import lowest_collision_z
-from skel2mjcf.skel.skeleton import DOF_NAMES
 from skel2mjcf.tracking.balance import FOOT, SIDES
 from skel2mjcf.tracking.reference import body_frames
 from skel2mjcf.tracking.stance import (
@@ -110,20 +108,6 @@ def test_a_tilted_foot_turning_about_its_lowest_corner_has_no_sole_velocity() ->
     np.testing.assert_allclose(sole_velocity(model, pos, mats, [calcn], dt), 0.0, atol=1e-9)
 
 
-def _crouch(model: mujoco.MjModel, height: float, steps: int) -> np.ndarray:
-    """The walk body's stand keyframe with hips and knees bent (the left knee more, so that
-    the right foot is the lower), its lowest point ``height`` m above the floor, held for
-    ``steps`` rows of qpos."""
-    body = walk_body()
-    qpos = body.compile().key("stand").qpos.copy()
-    for side, knee in zip(SIDES, (0.8, 0.85), strict=True):
-        for dof, angle in ((f"hip_flexion_{side}", 0.4), (f"knee_angle_{side}", knee)):
-            k = DOF_NAMES.index(dof)
-            qpos[body.mapping.hinge_adr[k]] = angle * body.mapping.hinge_scale[k]
-    qpos[2] += height - lowest_collision_z(model, qpos)  # the free joint's height
-    return np.repeat(qpos[None], steps, axis=0)
-
-
 def test_a_planted_foot_sliding_sideways_is_held_where_it_stood() -> None:
     """A standing foot already on the floor (2 mm up, within ``PLANTED_HEIGHT``: it is not
     lowered) that slides at 30 mm/s forward and 40 mm/s sideways is still held where it
@@ -132,7 +116,7 @@ def test_a_planted_foot_sliding_sideways_is_held_where_it_stood() -> None:
     model, _ = scene_model(body)
     dt, steps = model.opt.timestep, 60
     assert 0.002 < PLANTED_HEIGHT
-    qpos = _crouch(model, 0.002, steps)
+    qpos = crouch(0.002, steps)
     qpos[:, 0] += 0.03 * dt * np.arange(steps)  # the free joint's x and y
     qpos[:, 1] += 0.04 * dt * np.arange(steps)
     frames = body_frames(model, qpos)
@@ -150,7 +134,7 @@ def test_a_foot_is_lowered_onto_the_floor_gradually() -> None:
     body = walk_body()
     model, _ = scene_model(body)
     dt, half = model.opt.timestep, 50
-    qpos = np.concatenate([_crouch(model, 0.04, half), _crouch(model, 0.015, half)])
+    qpos = np.concatenate([crouch(0.04, half), crouch(0.015, half)])
     frames = body_frames(model, qpos)
     planted = planted_stance(model, body.mapping, qpos, frames, dt)
     foot = [model.body(f"{b}_{SIDES[0]}").id for b in FOOT]
