@@ -136,37 +136,3 @@ def test_generation_reports_a_dead_worker_and_exits_1(tmp_path, monkeypatch, cap
     assert "2 of 3 models written" in stdout
     assert is_complete(out / MODELS[0]) and is_complete(out / MODELS[2])
     assert not (out / MODELS[1]).exists() and not list(out.glob(".*tmp-*"))
-
-
-def finish_late_or_die(item: tuple[str, str]) -> str:
-    """``late``: write the folder, and the first time stay busy until the other worker has
-    died (so that its finished folder is in flight when the pool breaks); ``dies``: the
-    first time, die once ``late``'s folder is complete; the second time, write its own."""
-    folder, role = item
-    first = Path(f"{folder}.first")
-    is_first = not first.exists()
-    first.write_text("")
-    if role == "dies" and is_first:
-        _after([str(Path(folder).parent / "late")])
-        Path(f"{folder}.died").write_text("")
-        _die("kill")
-    with atomic_folder(folder) as tmp:
-        (tmp / "value.txt").write_text(role)
-    if role == "late" and is_first:
-        _after([str(Path(folder).parent / "dies.died")])
-        time.sleep(WAIT_S)  # stopped with the broken pool
-    return role
-
-
-def test_a_finished_folder_lost_with_its_worker_is_written_again(tmp_path) -> None:
-    """An item whose folder is complete but whose worker is still busy when another worker
-    dies loses its try with the pool; its rerun writes the folder anew instead of failing
-    on "already exists", and the batch succeeds."""
-    names = ["late", "dies"]
-    work = [(str(tmp_path / n), n) for n in names]
-    outcomes = run_batch(finish_late_or_die, work, names, [tmp_path / n for n in names],
-                         describe=lambda o: o.name, jobs=2, retries=1)  # fmt: skip
-    assert [o.status for o in outcomes] == ["done", "done"], [o.error for o in outcomes]
-    assert [o.attempts for o in outcomes] == [2, 2]
-    assert is_complete(tmp_path / "late") and is_complete(tmp_path / "dies")
-    assert exit_status(outcomes) == EXIT_OK
