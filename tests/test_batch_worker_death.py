@@ -136,3 +136,31 @@ def test_generation_reports_a_dead_worker_and_exits_1(tmp_path, monkeypatch, cap
     assert "2 of 3 models written" in stdout
     assert is_complete(out / MODELS[0]) and is_complete(out / MODELS[2])
     assert not (out / MODELS[1]).exists() and not list(out.glob(".*tmp-*"))
+
+
+def write_then_die_once(item: tuple[str, bool]) -> str:
+    """Write the folder ``item[0]``; if ``item[1]``, then, the first time only, die before
+    returning (the folder is complete but its result never reaches the runner)."""
+    folder, dies = item
+    with atomic_folder(folder) as tmp:
+        (tmp / "value.txt").write_text(Path(folder).name)
+    marker = Path(f"{folder}.died")
+    if dies and not marker.exists():
+        marker.write_text("")
+        _die("kill")
+    return Path(folder).name
+
+
+def test_a_folder_written_by_a_worker_that_then_died_is_written_again(tmp_path) -> None:
+    """A worker killed after its item's folder is complete but before the result is sent:
+    the item lost its try with the pool, and its rerun writes the folder anew instead of
+    failing on "already exists"; the batch succeeds. (The other item may lose its try
+    too, depending on when the pool breaks, and is then rerun the same way.)"""
+    names = ["late", "other"]
+    work = [(str(tmp_path / "late"), True), (str(tmp_path / "other"), False)]
+    outcomes = run_batch(write_then_die_once, work, names, [tmp_path / n for n in names],
+                         describe=lambda o: o.name, jobs=2, retries=1)  # fmt: skip
+    assert [o.status for o in outcomes] == ["done", "done"], [o.error for o in outcomes]
+    assert outcomes[0].attempts == 2
+    assert all((tmp_path / n / "value.txt").read_text() == n for n in names)
+    assert exit_status(outcomes) == EXIT_OK
