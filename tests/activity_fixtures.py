@@ -1,6 +1,6 @@
-"""SKEL clips written by the tests: a squat in place, a drop from a box, leg lifts while
-standing, a treadmill walk and a turning walk, each as an IK result of such a trial would
-give it.
+"""SKEL clips written by the tests: a squat in place, a drop from a box, a sit-to-stand
+from a chair, leg lifts while standing, a treadmill walk and a turning walk, each as an IK
+result of such a trial would give it.
 
 Every clip is built on the stand-in body (β = 0, 100 Hz unless said otherwise, SKEL world:
 Y up, facing +Z) from joint angles alone; the root translation is then solved so that the
@@ -125,22 +125,48 @@ def squat_in_place(reference: SkelReference, fps: float = FPS) -> MotionClip:
     return MotionClip(poses, trans + _wobble(t), np.zeros(10), fps, "male", "squat in place")
 
 
+#: Flight of the box drop: from leaving the box to landing, s, and how far forward, m.
+DROP_FLIGHT_S, DROP_FORWARD = 0.35, 0.6
+
+
 def box_drop(reference: SkelReference, box: float = 0.30, fps: float = FPS) -> MotionClip:
-    """Standing on a ``box`` m high box for 1.2 s, a drop forward off it (0.4 m forward,
-    0.25 s of flight with the knees tucked), a landing into a half squat and standing up
-    on the floor until the end, 3.5 s."""
+    """Standing on a ``box`` m high box for 1.2 s, a jump forward off it (``DROP_FORWARD``
+    m forward in ``DROP_FLIGHT_S`` s of free flight, about 4 cm up first, the knees tucked:
+    the heels clear the box's front edge before they sink below its top), a landing into a
+    half squat and standing up on the floor until the end, 3.5 s."""
     t = np.arange(round(3.5 * fps) + 1) / fps
-    leave, land = 1.2, 1.45
-    fall = np.clip((t - leave) / (land - leave), 0.0, 1.0)
+    leave, land = 1.2, 1.2 + DROP_FLIGHT_S
+    flight = np.clip(t - leave, 0.0, DROP_FLIGHT_S)
     tuck = _pulse(t, leave - 0.1, 0.2, 0.05)  # knees up in the flight
     absorb = _pulse(t, land - 0.05, 0.2, 0.1)  # the landing's half squat
     poses = _squat_pose(_standing(len(t)), 0.2 * tuck + 0.5 * absorb)
     poses = _flat_feet(reference, _ik_error(poses, t))
-    height = box * (1.0 - fall**2)  # the feet fall freely from the box to the floor
-    forward = 0.4 * smoothstep(fall)
+    gravity = 9.81
+    up = (gravity * DROP_FLIGHT_S**2 / 2 - box) / DROP_FLIGHT_S  # take-off speed, m/s
+    height = box + up * flight - gravity * flight**2 / 2  # the feet fly freely to the floor
+    forward = DROP_FORWARD * flight / DROP_FLIGHT_S
     where = np.column_stack([np.zeros(len(t)), height, forward])
     trans = standing_root(reference, poses, np.ones((len(t), 2)), where)
     return MotionClip(poses, trans + _wobble(t), np.zeros(10), fps, "male", "box drop")
+
+
+def sit_to_stand(reference: SkelReference, fps: float = FPS) -> MotionClip:
+    """Seated on a chair (hips and knees flexed 90°, trunk upright, feet flat on the floor)
+    for 1.5 s, a forward lean of the trunk (0.5 s), rising to standing while the trunk
+    straightens (1.2 s) and standing until the end, 4 s. The feet stay still on the floor;
+    the chair is where the seated thighs rest."""
+    t = np.arange(round(4.0 * fps) + 1) / fps
+    lean = _pulse(t, 1.5, 0.5, 0.3)  # forward and back up again while rising
+    sitting = 1.0 - smoothstep((t - 1.9) / 1.2)
+    poses = _standing(len(t))
+    for side in "rl":
+        poses[:, DOF[f"hip_flexion_{side}"]] = 1.57 * sitting
+        poses[:, DOF[f"knee_angle_{side}"]] = 1.57 * sitting
+    poses[:, DOF["lumbar_extension"]] = -0.5 * lean
+    poses[:, DOF["thorax_extension"]] = -0.3 * lean
+    poses = _flat_feet(reference, _ik_error(poses, t))
+    trans = standing_root(reference, poses, np.ones((len(t), 2)), np.zeros((len(t), 3)))
+    return MotionClip(poses, trans + _wobble(t), np.zeros(10), fps, "male", "sit to stand")
 
 
 #: Side and start (s) of each leg lift; each one starts as the previous foot lands.

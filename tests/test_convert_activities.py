@@ -82,7 +82,7 @@ def test_a_box_does_not_lift_the_floor(tmp_path, reference, capsys) -> None:
         assert f"stands on something {100 * prop['height_m']:.1f} cm above the floor" in printed
     floored = convert_motion(path, AS_IS)[0]
     lows = _floored_lows(floored, reference)
-    landed = floored.times >= 1.5
+    landed = floored.times >= 1.6
     assert np.abs(lows[landed]).max() < 0.01
     assert lows[floored.times < 1.1].min() == pytest.approx(0.30, abs=0.01)
 

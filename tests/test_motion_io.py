@@ -19,6 +19,7 @@ from skel2mjcf.motion import (
     write_mot,
     write_skel_motion,
 )
+from skel2mjcf.motion.clip import Prop
 from skel2mjcf.motion.opensim_mot import bsm_ground
 from skel2mjcf.motion.resample import resample
 from skel2mjcf.motion.world import Z_UP_TO_Y_UP, rotate_world
@@ -290,3 +291,16 @@ def test_z_up_conversion_is_exact(random_model, random_reference: SkelReference,
     assert read_skel_motion(path, z_up=True, model=random_model).allclose(rotated, atol=1e-12)
     mot = write_mot(clip, tmp_path / "zup.mot", model=random_model)
     assert read_mot(mot, z_up=True, model=random_model).allclose(rotated, atol=1e-9)
+
+
+def test_rotating_the_world_turns_the_props_with_the_body(random_model) -> None:
+    """A prop's corners move exactly as every posed point: ``x → W·x``."""
+    box = Prop("box", np.array([0.1, 0.15, 0.4]), np.array([0.2, 0.15, 0.3]),
+               np.array([np.cos(0.2), 0.0, np.sin(0.2), 0.0]))  # fmt: skip
+    clip = _clip(n=3, seed=4).replace(gender="male", props=(box,))
+    rotated = rotate_world(clip, Z_UP_TO_Y_UP, random_model).props[0]
+    signs = np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1])).reshape(3, -1).T
+    corners = box.center + (signs * box.half_sizes) @ box.rotation.T
+    turned = rotated.center + (signs * rotated.half_sizes) @ rotated.rotation.T
+    assert np.max(np.abs(turned - corners @ Z_UP_TO_Y_UP.T)) < 1e-12
+    assert rotated.kind == "box"

@@ -1,9 +1,11 @@
 """``skel2mjcf convert``: an OpenSim (or BSM, or SKEL) motion → a SKEL clip ``.npz``.
 
 Writes the clip (``poses`` (N, 46) rad, ``trans`` (N, 3) m in SKEL's Y-up world, ``betas``,
-``gender``, ``fps``, ``mass`` kg when the ``.osim`` gives it), prints the conversion report
-and writes it next to the clip as ``CLIP.report.json``. The conversion options are shared
-with ``skel2mjcf track`` (:func:`add_conversion_arguments`), which converts on the fly.
+``gender``, ``fps``, ``mass`` kg when the ``.osim`` gives it, ``props``/``prop_kinds``: the
+boxes and seats found under the body, see :mod:`skel2mjcf.motion.skel_pickle`), prints the
+conversion report and writes it next to the clip as ``CLIP.report.json``. The conversion
+options are shared with ``skel2mjcf track`` (:func:`add_conversion_arguments`), which
+converts on the fly.
 """
 
 from __future__ import annotations
@@ -182,6 +184,25 @@ def floor_lines(report: dict) -> list[str]:
     return lines
 
 
+#: What each kind of prop carries, for the console.
+PROP_CARRIES = {"box": "the feet", "seat": "the thighs"}
+
+
+def prop_lines(report: dict) -> list[str]:
+    """The props found under the body (written into the clip, put in ``track``'s scene):
+    kind, top height, size and where, and when the body rested on them."""
+    lines = [f"props: {len(report['props']) or 'none'} (boxes and seats besides the floor)"]
+    for prop in report["props"]:
+        x, _, z = prop["center_m"]
+        width, _, depth = (200 * h for h in prop["half_sizes_m"])
+        stays = ", ".join(f"{start:.2f}-{stop:.2f} s" for start, stop in prop["stays_s"])
+        lines.append(
+            f"  {prop['kind']}: top {100 * prop['top_m']:.1f} cm, {width:.0f} × {depth:.0f} cm "
+            f"at x {x:+.2f} z {z:+.2f} m, under {PROP_CARRIES[prop['kind']]} {stays}"
+        )
+    return lines
+
+
 def _stature_line(report: dict) -> str:
     """How the fitted body's stature (m) came about: ``--stature``, the model's head-top
     marker, or the segment lengths alone."""
@@ -238,6 +259,7 @@ def summary(report: dict) -> str:
         lines.append("DOFs at a range limit (frames): "
                      + (", ".join(f"{k} {v}" for k, v in clipped.items()) or "none"))  # fmt: skip
     lines += floor_lines(report)
+    lines += prop_lines(report)
     lines.append(
         f"foot skating {100 * report['foot_skating_max_m']:.1f} cm, penetration "
         f"{1000 * report['floor_penetration_m']:.1f} mm, peak root acceleration "

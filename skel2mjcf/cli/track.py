@@ -8,7 +8,10 @@ built with motor actuators, put on a floor and driven to follow the clip
 (see :mod:`skel2mjcf.tracking.metrics`) with ``grf.csv`` (per-foot ground reaction force
 per frame) and the simulated motion as a SKEL clip, ``simulated.npz`` (for ``skel2mjcf
 export``), with ``--plot`` a PNG of the errors and ground forces over time,
-with ``--video`` an mp4 (or PNG frames). Each run's folder is written atomically
+with ``--video`` an mp4 (or PNG frames). The scene holds the clip's props besides the floor
+(``--props auto``, the default: the boxes and seats ``convert`` wrote into the clip, or for a
+clip without any record of them those found in it as it is; ``none``: the floor alone,
+:mod:`skel2mjcf.convert.props`). Each run's folder is written atomically
 (:func:`skel2mjcf.io.outputs.atomic_folder`); clips whose names collide get distinct folders.
 The results are in place before the pictures are drawn (the video in a child process, so
 that even a crashing GL driver cannot take them): a picture that fails is recorded in
@@ -43,10 +46,12 @@ from skel2mjcf.cli.convert import add_conversion_arguments, options_from_args
 from skel2mjcf.cli.extras import missing
 from skel2mjcf.cli.status import EXIT_BAD_INPUT, EXIT_NO_GL
 from skel2mjcf.convert.pipeline import ConversionOptions, load_clip_for_tracking
+from skel2mjcf.convert.props import PROP_OPTIONS
 from skel2mjcf.io.betas import load_betas
 from skel2mjcf.io.bundled import demo_walk_path
 from skel2mjcf.io.outputs import atomic_folder, is_complete, unique_names
 from skel2mjcf.motion import MotionClip, write_skel_motion
+from skel2mjcf.motion.clip import Prop
 from skel2mjcf.skel.model import GENDERS
 from skel2mjcf.skel.source import load_model
 from skel2mjcf.tracking.controller import Gains
@@ -87,6 +92,7 @@ class Job:
     planner: Planner | None = None
     consistent: bool = False
     conversion: ConversionOptions = field(default_factory=ConversionOptions)
+    props: str = "auto"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -147,6 +153,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--threads", type=int, default=LqrSettings.threads, metavar="T",
         help=f"threads of the planner's linearization ({LqrSettings.threads})",
+    )  # fmt: skip
+    parser.add_argument(
+        "--props", choices=PROP_OPTIONS, default="auto",
+        help="auto (default): put the clip's boxes and seats in the scene (those convert "
+        "wrote into it, else those found in it as it is); none: the floor alone",
     )  # fmt: skip
     add_conversion_arguments(parser, body=False)
     add_batch_arguments(parser, jobs_default=1)
@@ -225,7 +236,7 @@ def make_jobs(args: argparse.Namespace) -> list[Job]:
             str(Path(args.out) / name / MODES[mode]), args.duration, args.strength,
             args.omega, args.toe_contact, args.balance, args.root_smoothing,
             plot, args.video, args.force, None if mode else planner, args.consistent,
-            conversion)
+            conversion, args.props)
         for clip, name, beta in zip(clips, unique_names(clips), betas, strict=True)
         for mode in modes
     ]  # fmt: skip
@@ -261,18 +272,21 @@ def run_job(job: Job) -> dict:
     replaced by one with the pictures added. A picture that fails is recorded in the report
     (``plot_error``, ``video_error``) and printed as one line on stderr: the run is done,
     not failed, so the batch runner does not track it again."""
-    from skel2mjcf.tracking.metrics import tracking_report
+    from skel2mjcf.convert.props import activity_phases, props_for_tracking
+    from skel2mjcf.tracking.metrics import supports_report, tracking_report
     from skel2mjcf.tracking.tracker import track
 
     clip, mass = load_clip_for_tracking(job.clip_path, job.conversion)
     gender = job.gender or clip.gender or "male"
     betas = job.betas if job.betas is not None else tuple(clip.subject_betas)
     built = _built(betas, gender, job.model_dir, job.strength, False, mass)
+    clip = props_for_tracking(clip, job.props, built.skel_model)
     result = track(clip, built, residual=job.residual, gains=Gains(omega=job.omega),
                    duration=job.duration, toe_contact=job.toe_contact, balance=job.balance,
                    root_smoothing=job.root_smoothing, planner=job.planner,
                    consistent=job.consistent, progress=_print_now)  # fmt: skip
     report = tracking_report(result)
+    report.update(supports_report(result, clip.props, activity_phases(clip, built.skel_model)))
     report["gender"] = gender
     report["betas"] = [float(b) for b in betas]
     report["subject_mass_kg"] = mass
@@ -281,7 +295,7 @@ def run_job(job: Job) -> dict:
         _write_results(tmp, job, built, result, report)
     if job.plot or job.video:
         scene = partial(_video_scene, betas, gender, job.model_dir, job.strength, mass,
-                        job.toe_contact)  # fmt: skip
+                        job.toe_contact, clip.props)  # fmt: skip
         _add_pictures(job, out, report, result, scene)
     return report
 
@@ -304,14 +318,15 @@ def _write_report(folder: Path, report: dict) -> None:
 
 
 def _video_scene(betas: tuple[float, ...], gender: str, model_dir: str | None,
-                 strength: float | None, mass: float | None, toe_contact: bool):  # fmt: skip
+                 strength: float | None, mass: float | None, toe_contact: bool,
+                 props: tuple[Prop, ...]):  # fmt: skip
     """The tracking scene of a run's body with skin and bones, and the skin's correctives:
     what the video draws, made in the video's own process (:func:`write_video_in_child`)."""
     from skel2mjcf.mjcf.corrective_skin import CorrectiveSkin
     from skel2mjcf.tracking.tracker import scene_model
 
     built = _built(betas, gender, model_dir, strength, True, mass)
-    model, _ = scene_model(built, toe_contact)
+    model, _ = scene_model(built, toe_contact, props)
     return model, CorrectiveSkin(built, model)
 
 

@@ -6,7 +6,8 @@ coordinate names + ``pelvis_tx/ty/tz``) needs no model and is read directly (its
 ``pelvis_t*`` are SKEL's ``trans``, see :mod:`skel2mjcf.motion.opensim_mot`); SKEL
 ``.pkl``/``.npz`` clips are read as they are. Then, in this order: low-pass filter of the
 file's coordinates (before any differentiation; angles unwrapped along time first, so that
-a heading crossing ±π is not filtered into a spin), fit, treadmill belt, floor.
+a heading crossing ±π is not filtered into a spin), fit, treadmill belt, floor, props (the
+boxes and seats the body rests on besides the floor, :mod:`.props`, written into the clip).
 
 Coordinates of the model that the file does not give are reported (``missing_coordinates``)
 and stay at the model's defaults, unless the model couples them to others (then they are
@@ -35,6 +36,7 @@ from skel2mjcf.convert.postprocess import (
     lowpass_unwrapped,
     treadmill_guess,
 )
+from skel2mjcf.convert.props import find_props
 from skel2mjcf.motion import read_motion
 from skel2mjcf.motion.clip import MotionClip, MotionFileError, MotionFileWarning, clip_from_file
 from skel2mjcf.motion.contact import contact_report
@@ -313,6 +315,9 @@ def convert_motion(
         report["treadmill"]["stance_foot_speed_with_belt_m_s"] = after.stance_foot_speed
     clip = clip.replace(trans=clip.trans - offset[:, None] * [0.0, 1.0, 0.0])
     report.update(_floor_report(floor, offset, clip.fps))
+    props = find_props(clip, model, feet)
+    clip = clip.replace(props=tuple(p.prop for p in props))
+    report["props"] = [p.as_dict(clip.fps) for p in props]
     report["floor"] = options.floor
     contact = contact_report(clip, model)
     report["foot_skating_max_m"] = contact.max_skating

@@ -96,19 +96,25 @@ def lowpass_unwrapped(
     return lowpass(values + turns, fps, cutoff) - turns
 
 
-def foot_heights(clip: MotionClip, model: SkelModel) -> np.ndarray:
-    """Per frame, the lowest skin point of each foot (N, 2, 3), right then left, m."""
+def lowest_points(clip: MotionClip, model: SkelModel, groups: list[np.ndarray]) -> np.ndarray:
+    """Per frame, the lowest skin point of each group of skin vertex ids (N, G, 3), m, SKEL
+    world (correctives off)."""
     reference = SkelReference(model)
-    feet = foot_vertices(model)
-    lowest = np.empty((clip.n_frames, 2, 3))
+    lowest = np.empty((clip.n_frames, len(groups), 3))
     for start in range(0, clip.n_frames, _CHUNK):
         rows = slice(start, start + _CHUNK)
         verts = skin_positions(reference, clip, rows)
-        for f, side in enumerate(("r", "l")):
-            foot = verts[:, feet[side]]
-            k = np.argmin(foot[..., 1], axis=1)
-            lowest[rows, f] = foot[np.arange(len(k)), k]
+        for g, ids in enumerate(groups):
+            part = verts[:, ids]
+            k = np.argmin(part[..., 1], axis=1)
+            lowest[rows, g] = part[np.arange(len(k)), k]
     return lowest
+
+
+def foot_heights(clip: MotionClip, model: SkelModel) -> np.ndarray:
+    """Per frame, the lowest skin point of each foot (N, 2, 3), right then left, m."""
+    feet = foot_vertices(model)
+    return lowest_points(clip, model, [feet["r"], feet["l"]])
 
 
 def floor_steps(
@@ -178,14 +184,21 @@ def _trend(frames: np.ndarray, heights: np.ndarray, n: int) -> np.ndarray:
     return intercept + slope * np.arange(n)
 
 
+def facing_directions(joints: np.ndarray) -> np.ndarray:
+    """Per frame, the pelvis's horizontal facing direction (N, 3), SKEL world, not unit: its
+    length is the hips' horizontal distance. ``joints`` (N, 24, 3) SKEL joints."""
+    lateral = joints[:, 6] - joints[:, 1]  # right hip → left hip (+X at rest)
+    facing = np.cross(lateral, [0.0, 1.0, 0.0])  # left × up = forward (+Z at rest)
+    facing[:, 1] = 0.0
+    return facing
+
+
 def walking_direction(clip: MotionClip, reference: SkelReference) -> np.ndarray:
     """Mean horizontal facing direction of the pelvis (unit (3,), SKEL world); the first
     frame's where the headings cancel out (a walk around a full circle)."""
     out = reference.forward(clip.poses, clip.frame_betas, clip.trans, skin=False,
                             skeleton_mesh=False)  # fmt: skip
-    lateral = out.joints[:, 6] - out.joints[:, 1]  # right hip → left hip (+X at rest)
-    facing = np.cross(lateral, [0.0, 1.0, 0.0])  # left × up = forward (+Z at rest)
-    facing[:, 1] = 0.0
+    facing = facing_directions(out.joints)
     forward = facing.mean(axis=0)
     if np.linalg.norm(forward) < HEADINGS_CANCEL * np.linalg.norm(facing, axis=1).mean():
         forward = facing[0]

@@ -6,6 +6,11 @@ radians (SKEL DOF order, :data:`skel2mjcf.skel.skeleton.DOF_NAMES`), the root tr
 +X; SKEL adds ``trans`` to every posed joint and vertex), shape ``betas`` (10,) or
 (N, 10), an optional gender and a frame rate. Clips are immutable: the arrays are
 read-only float64 copies, and every transformation returns a new clip.
+
+A clip may carry the **props** it was performed on (:class:`Prop`): static boxes other
+than the floor that the body rests on, a drop-jump box under the feet or a chair under the
+thighs, in the same SKEL world frame. ``None`` means nobody looked for them (a clip read
+from a file without them); ``()`` that there are none.
 """
 
 from __future__ import annotations
@@ -15,10 +20,90 @@ import os
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from skel2mjcf.skel.model import GENDERS
 from skel2mjcf.skel.skeleton import NUM_BETAS, NUM_DOFS
 from skel2mjcf.validation import InputError, finite_array
+
+#: What a prop carries: the feet (a box, a step) or the seated thighs (a chair, a bench).
+PROP_KINDS = ("box", "seat")
+#: Numbers per prop in a clip file's ``props`` array: centre (3), half-sizes (3), quaternion.
+PROP_WIDTH = 10
+
+
+@dataclass(frozen=True, eq=False)
+class Prop:
+    """A static box the body rests on, SKEL world (Y up), metres.
+
+    ``kind`` one of :data:`PROP_KINDS`; ``center`` (3,) the box's centre; ``half_sizes``
+    (3,) half its extent along its own axes (x lateral, y up, z forward for the props
+    conversion finds); ``quat`` (4,) w, x, y, z, the rotation from the box's axes to the
+    world's (unit length).
+    """
+
+    kind: str
+    center: np.ndarray
+    half_sizes: np.ndarray
+    quat: np.ndarray
+
+    def __post_init__(self) -> None:
+        if self.kind not in PROP_KINDS:
+            raise ValueError(f"a prop's kind must be one of {PROP_KINDS}, got {self.kind!r}")
+        quat = finite_array("prop quat", self.quat, (4,))
+        if not np.isclose(np.linalg.norm(quat), 1.0, atol=1e-6):
+            raise ValueError(f"a prop's quat must have unit length, got {quat.tolist()}")
+        half = finite_array("prop half_sizes", self.half_sizes, (3,))
+        if np.any(half <= 0):
+            raise ValueError(f"a prop's half_sizes must be positive, got {half.tolist()}")
+        for name, value in (("center", finite_array("prop center", self.center, (3,))),
+                            ("half_sizes", half), ("quat", quat)):  # fmt: skip
+            value.setflags(write=False)
+            object.__setattr__(self, name, value)
+
+    @property
+    def top(self) -> float:
+        """Height of the box's highest point, m (its top face for an upright box)."""
+        corners = np.abs(self.rotation) @ self.half_sizes
+        return float(self.center[1] + corners[1])
+
+    @property
+    def rotation(self) -> np.ndarray:
+        """The rotation matrix (3, 3) of ``quat``: box axes → SKEL world."""
+        w, x, y, z = self.quat
+        return np.array([
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ])  # fmt: skip
+
+    def rotated(self, rotation: np.ndarray) -> Prop:
+        """The same box in a world rotated by ``rotation`` (3, 3): its centre and axes
+        turned with every other point of the clip."""
+        turned = Rotation.from_matrix(rotation @ self.rotation).as_quat(scalar_first=True)
+        return Prop(self.kind, rotation @ self.center, self.half_sizes, turned)
+
+    def row(self) -> np.ndarray:
+        """The prop as one row (10,) of a clip file's ``props`` array."""
+        return np.concatenate([self.center, self.half_sizes, self.quat])
+
+    @classmethod
+    def from_row(cls, kind: str, row: np.ndarray) -> Prop:
+        """The prop of one ``props`` row (:meth:`row`) of ``kind``."""
+        return cls(kind, row[:3], row[3:6], row[6:10])
+
+    def contains(self, points: np.ndarray, margin: float = 0.0) -> np.ndarray:
+        """Whether each point (..., 3) (SKEL world, m) lies inside the box grown by
+        ``margin`` m on every side."""
+        local = (np.asarray(points) - self.center) @ self.rotation
+        return np.all(np.abs(local) <= self.half_sizes + margin, axis=-1)
+
+    def as_dict(self) -> dict:
+        """The prop for a JSON report: kind, centre, half-sizes and quaternion (m, SKEL
+        world), and the height of its top (m)."""
+        return {"kind": self.kind, "center_m": self.center.tolist(),
+                "half_sizes_m": self.half_sizes.tolist(), "quat_wxyz": self.quat.tolist(),
+                "top_m": self.top}  # fmt: skip
 
 
 class MotionFileError(InputError):
@@ -43,7 +128,8 @@ class MotionClip:
 
     ``betas`` is (10,) for one subject or (N, 10) for per-frame shapes; ``fps`` > 0 is
     the frame rate in Hz (frame ``i`` is at ``i / fps`` s); ``source`` says where the clip
-    came from (a path, or a generator and its parameters).
+    came from (a path, or a generator and its parameters); ``props`` the static boxes the
+    body rests on besides the floor (None: not looked for).
     """
 
     poses: np.ndarray
@@ -52,6 +138,7 @@ class MotionClip:
     fps: float
     gender: str | None = None
     source: str = ""
+    props: tuple[Prop, ...] | None = None
 
     def __post_init__(self) -> None:
         poses = _frozen("poses", self.poses, ("N", NUM_DOFS))
@@ -69,6 +156,11 @@ class MotionClip:
         for name, value in (("poses", poses), ("trans", trans), ("betas", betas), ("fps", fps)):
             object.__setattr__(self, name, value)
         object.__setattr__(self, "source", str(self.source))
+        if self.props is not None:
+            props = tuple(self.props)
+            if not all(isinstance(p, Prop) for p in props):
+                raise ValueError("props must be Prop instances")
+            object.__setattr__(self, "props", props)
 
     @property
     def n_frames(self) -> int:

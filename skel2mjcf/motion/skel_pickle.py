@@ -9,6 +9,18 @@ builtins, so a hostile file cannot run code; ``.npz`` files are read without pic
 
 When a file gives no frame rate the clip is taken to be at 120 fps, the rate of most
 AMASS-derived clips, and a :class:`MotionFileWarning` says so.
+
+Clips written by ``skel2mjcf convert`` may add the **props** the motion was performed on
+(:class:`~skel2mjcf.motion.clip.Prop`, static boxes besides the floor):
+
+* ``props`` (K, 10) float, one row per box, SKEL world (Y up), metres: its centre (3), its
+  half-sizes along its own axes (3: lateral, up, forward) and the quaternion (w, x, y, z)
+  that turns its axes into the world's (4);
+* ``prop_kinds`` (K,) str, what each box carries: ``box`` (the feet, a drop-jump box or a
+  step) or ``seat`` (the seated thighs, a chair or a bench).
+
+A file without ``props`` reads as a clip whose props nobody looked for (``props`` None); an
+empty ``props`` (0, 10) as one with none.
 """
 
 from __future__ import annotations
@@ -23,7 +35,14 @@ from typing import Any
 
 import numpy as np
 
-from skel2mjcf.motion.clip import MotionClip, MotionFileError, MotionFileWarning, clip_from_file
+from skel2mjcf.motion.clip import (
+    PROP_WIDTH,
+    MotionClip,
+    MotionFileError,
+    MotionFileWarning,
+    Prop,
+    clip_from_file,
+)
 from skel2mjcf.motion.world import z_up_to_y_up
 from skel2mjcf.skel.model import GENDERS, ModelFileError, SkelModel, safe_load_pickle
 from skel2mjcf.skel.skeleton import NUM_BETAS, NUM_DOFS
@@ -109,6 +128,20 @@ def _fps(path: Path, raw: Mapping[str, Any]) -> float:
     return DEFAULT_FPS
 
 
+def _props(path: Path, raw: Mapping[str, Any]) -> tuple[Prop, ...] | None:
+    """The file's ``props`` and ``prop_kinds`` (see the module doc), None without them."""
+    if "props" not in raw:
+        return None
+    rows = _frames(path, "props", raw["props"], PROP_WIDTH) if np.size(raw["props"]) else ()
+    kinds = [_text(k) for k in np.atleast_1d(raw.get("prop_kinds", []))]
+    if len(kinds) != len(rows):
+        raise MotionFileError(path, f"'prop_kinds' has {len(kinds)} entries for {len(rows)} props")
+    try:
+        return tuple(Prop.from_row(kind, row) for kind, row in zip(kinds, rows, strict=True))
+    except ValueError as exc:
+        raise MotionFileError(path, str(exc)) from exc
+
+
 def read_skel_motion(
     path: str | os.PathLike,
     *,
@@ -150,6 +183,7 @@ def read_skel_motion(
         fps=_fps(path, raw) if fps is None else fps,
         gender=gender,
         source=str(path),
+        props=_props(path, raw),
     )
     if z_up:
         clip = z_up_to_y_up(clip, model)
@@ -161,8 +195,9 @@ def write_skel_motion(
 ) -> Path:
     """Write ``clip`` as a SKEL motion file: ``.npz`` (compressed) or ``.pkl``.
 
-    Keys: ``poses``, ``trans``, ``betas``, ``fps`` and, when known, ``gender``; the same
-    layout the aligner writes, readable by :func:`read_skel_motion` and by plain numpy.
+    Keys: ``poses``, ``trans``, ``betas``, ``fps`` and, when known, ``gender`` and the props
+    (``props``, ``prop_kinds``: see the module doc); the same layout the aligner writes,
+    readable by :func:`read_skel_motion` and by plain numpy.
     ``extra`` adds keys (e.g. the subject's ``mass`` in kg), which readers ignore.
     """
     path = Path(path)
@@ -176,6 +211,9 @@ def write_skel_motion(
     }
     if clip.gender is not None:
         data["gender"] = clip.gender
+    if clip.props is not None:
+        data["props"] = np.array([p.row() for p in clip.props]).reshape(-1, PROP_WIDTH)
+        data["prop_kinds"] = np.array([p.kind for p in clip.props], dtype=str)
     data.update(extra or {})
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".tmp")

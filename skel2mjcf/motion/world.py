@@ -34,7 +34,7 @@ def rotate_world(
     clip: MotionClip, rotation: np.ndarray, model: SkelModel | None = None
 ) -> MotionClip:
     """The same motion seen in a world rotated by ``rotation`` (3, 3): every posed point
-    ``x`` becomes ``rotation · x`` (exactly, for the given model)."""
+    ``x`` becomes ``rotation · x`` (exactly, for the given model), the clip's props with them."""
     rotation = np.asarray(rotation, dtype=np.float64)
     if rotation.shape != (3, 3) or not np.allclose(rotation @ rotation.T, np.eye(3), atol=1e-9):
         raise ValueError(f"rotation must be a (3, 3) rotation matrix, got {rotation!r}")
@@ -48,7 +48,8 @@ def rotate_world(
     turned = rotation @ pelvis_rotation(axes, clip.poses[:, :3])
     poses[:, :3] = pelvis_angles(axes, turned)
     trans = (clip.trans + pelvis_rest) @ rotation.T - pelvis_rest
-    return clip.replace(poses=unwrap_pelvis(poses), trans=trans)
+    props = None if clip.props is None else tuple(p.rotated(rotation) for p in clip.props)
+    return clip.replace(poses=unwrap_pelvis(poses), trans=trans, props=props)
 
 
 def z_up_to_y_up(clip: MotionClip, model: SkelModel | None = None) -> MotionClip:

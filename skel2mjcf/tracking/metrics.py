@@ -30,6 +30,13 @@
   of the residual-assisted run they plan from (:data:`ASSISTED_KEYS`), and
   ``planner_choice``: what the planner chose (the LQR: which regulator was kept and how
   long each tried held).
+- **Supports** (:func:`supports_report`): ``props``, the boxes and seats of the scene besides
+  the floor (kind, centre, half-sizes, quaternion w x y z and top height, m, SKEL world:
+  :class:`~skel2mjcf.motion.clip.Prop`), and ``activity_phases``: per clip frame of the
+  followed reference, what carries the body there (``contact``: a foot on the floor or a
+  box, ``flight``: nothing, ``seated``: the thighs on a seat; from the clip and its props,
+  :func:`skel2mjcf.convert.props.activity_phases`) and the seconds of each phase. They
+  describe the reference, so a diverged run keeps them.
 - **Diverged runs** (non-finite or runaway state) report ``diverged: true``,
   ``metrics_valid: false`` and null for every measured value.
 - **Saturation**: share of motor-steps whose torque exceeded the motor (%), per saturated
@@ -42,6 +49,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.ndimage import uniform_filter1d
 
+from skel2mjcf.motion.clip import Prop
 from skel2mjcf.motion.contact import true_runs
 from skel2mjcf.skel.skeleton import JOINT_NAMES
 from skel2mjcf.tracking.falls import PELVIS
@@ -205,6 +213,25 @@ def most_loaded_motors(result: TrackingResult, count: int = 10) -> dict[str, dic
             "strength_Nm": _limits_Nm(result, a, 1),
         }
         for a in order
+    }
+
+
+def supports_report(result: TrackingResult, props: tuple[Prop, ...] | None,
+                    phases: np.ndarray) -> dict:  # fmt: skip
+    """The ``props`` and ``activity_phases`` of ``report.json`` (see the module docstring)
+    for the scene's ``props`` and the clip's per-frame ``phases`` (N,) str, cut to the frames
+    of the followed reference (a run of ``--duration`` follows the clip's beginning)."""
+    frames = round((result.reference.n_steps - 1) * result.dt * result.clip_fps) + 1
+    phases = np.asarray(phases)[:frames]
+    names, counts = np.unique(phases, return_counts=True)
+    seconds = {str(n): round(c / result.clip_fps, 4) for n, c in zip(names, counts, strict=True)}
+    return {
+        "props": [prop.as_dict() for prop in props or ()],
+        "activity_phases": {
+            "fps": result.clip_fps,
+            "phase": phases.tolist(),
+            "seconds": seconds,
+        },
     }
 
 

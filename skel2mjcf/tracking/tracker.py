@@ -11,6 +11,7 @@ residual-assisted run. It stops early when the body falls or the simulation dive
 
 from __future__ import annotations
 
+import functools
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -18,18 +19,21 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from skel2mjcf.mjcf.kinematic_tree import SKEL_TO_MUJOCO
 from skel2mjcf.mjcf.scene import FLOOR_NAME
-from skel2mjcf.motion.clip import MotionClip
+from skel2mjcf.motion.clip import MotionClip, Prop
 from skel2mjcf.skel.skeleton import FOOT_JOINTS, JOINT_NAMES
 from skel2mjcf.tracking.consistency import PASSES, root_correction, root_filter
 from skel2mjcf.tracking.controller import CONTACT_GAP, Gains, TrackingController
 from skel2mjcf.tracking.falls import diverged, fallen
 from skel2mjcf.tracking.layout import ModelLayout
 from skel2mjcf.tracking.planner import Planner, TrackingProblem
-from skel2mjcf.tracking.reference import ReferenceMotion, reference_motion
+from skel2mjcf.tracking.reference import ReferenceMotion, followed_path, offset_reference
 
 #: Every how many steps the reference's own residual is evaluated.
 REFERENCE_STRIDE = 5
+#: Longest wall time (s) between two progress lines of a stage that reports its steps.
+PROGRESS_INTERVAL = 3.0
 #: Floor contact ``solref`` (time constant s, damping ratio): stiffer than MuJoCo's default
 #: 0.02 s, whose contacts let a light toe box sink ~1 cm under the body weight at push-off.
 FLOOR_SOLREF = (0.005, 1.0)
@@ -95,16 +99,19 @@ class TrackingResult:
         return self.reference.dt
 
 
-def scene_spec(built, toe_contact: bool = True) -> mujoco.MjSpec:
-    """The built model's spec on a floor plane (z = 0, default friction).
+def scene_spec(built, toe_contact: bool = True, props: tuple[Prop, ...] = ()) -> mujoco.MjSpec:
+    """The built model's spec on a floor plane (z = 0, default friction), with ``props``
+    (:class:`~skel2mjcf.motion.clip.Prop`, SKEL world) as static boxes named
+    ``prop_<k>_<kind>`` that the body stands or sits on.
 
     The floor reports contacts from :data:`CONTACT_GAP` away (its ``gap``: such contacts
     exert no force until the geoms touch, MuJoCo ≥ 3.9 semantics), so that the controller
     can plan with a foot that is about to land or rests exactly on the floor; its contacts
-    are stiffer than MuJoCo's default (:data:`FLOOR_SOLREF`). Without ``toe_contact`` the
-    toe boxes do not collide with the floor (for clips that bend no toes at push-off, whose
-    rigid toe boxes would reach below the floor there; the foot box under the calcaneus,
-    which reaches forward to the ball of the foot, then carries the foot instead)."""
+    are stiffer than MuJoCo's default (:data:`FLOOR_SOLREF`), and so are the props'. Without
+    ``toe_contact`` the toe boxes do not collide with the floor (for clips that bend no toes
+    at push-off, whose rigid toe boxes would reach below the floor there; the foot box under
+    the calcaneus, which reaches forward to the ball of the foot, then carries the foot
+    instead)."""
     spec = built.spec.copy()
     floor = next((g for g in spec.geoms if g.name == FLOOR_NAME), None)
     if floor is None:
@@ -113,6 +120,15 @@ def scene_spec(built, toe_contact: bool = True) -> mujoco.MjSpec:
     floor.gap = CONTACT_GAP
     floor.priority = 1  # its contact parameters win over the body geoms'
     floor.solref = FLOOR_SOLREF
+    for k, prop in enumerate(props):
+        rotation = SKEL_TO_MUJOCO @ prop.rotation @ SKEL_TO_MUJOCO.T
+        quat = np.zeros(4)
+        mujoco.mju_mat2Quat(quat, rotation.ravel())
+        spec.worldbody.add_geom(  # light wood
+            name=f"prop_{k}_{prop.kind}", type=mujoco.mjtGeom.mjGEOM_BOX,
+            size=prop.half_sizes @ np.abs(SKEL_TO_MUJOCO.T), pos=SKEL_TO_MUJOCO @ prop.center,
+            quat=quat, priority=1, solref=FLOOR_SOLREF, rgba=[0.72, 0.58, 0.42, 1.0],
+        )  # fmt: skip
     if not toe_contact:
         for side in ("r", "l"):
             for geom in spec.body(f"toes_{side}").geoms:
@@ -121,29 +137,48 @@ def scene_spec(built, toe_contact: bool = True) -> mujoco.MjSpec:
     return spec
 
 
-def scene_model(built, toe_contact: bool = True) -> tuple[mujoco.MjModel, int]:
+def scene_model(
+    built, toe_contact: bool = True, props: tuple[Prop, ...] = ()
+) -> tuple[mujoco.MjModel, int]:
     """The compiled :func:`scene_spec` and its floor geom id."""
-    model = scene_spec(built, toe_contact).compile()
+    model = scene_spec(built, toe_contact, props).compile()
     return model, int(model.geom(FLOOR_NAME).id)
+
+
+@functools.lru_cache(maxsize=8)
+def _foot_of_body(model: mujoco.MjModel) -> np.ndarray:
+    """The foot (0: right, 1: left, -1: none; :data:`FOOT_BODIES`) of each body (nbody,)."""
+    side_of = np.full(model.nbody, -1)
+    for side, joints in enumerate(FOOT_BODIES.values()):
+        side_of[[model.body(JOINT_NAMES[j]).id for j in joints]] = side
+    return side_of
+
+
+def _floor_foot_contacts(
+    model: mujoco.MjModel, data: mujoco.MjData, floor: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Of the current contacts between the floor and a foot body (:data:`FOOT_BODIES`):
+    their indices in ``data.contact``, the other geom of each and its foot (0: right, 1:
+    left)."""
+    geoms = data.contact.geom
+    other = np.where(geoms[:, 0] == floor, geoms[:, 1], geoms[:, 0])
+    sides = _foot_of_body(model)[model.geom_bodyid[other]]
+    index = np.flatnonzero((geoms == floor).any(axis=1) & (sides >= 0))
+    return index, other[index], sides[index]
 
 
 def foot_slip_speeds(model: mujoco.MjModel, data: mujoco.MjData, floor: int) -> np.ndarray:
     """Mean horizontal speed (m/s) of the touching floor contact points of each foot (2,),
     NaN for a foot without contact. Needs kinematics and contacts of the current state."""
-    speeds: dict[str, list[float]] = {"r": [], "l": []}
-    foot_of = {model.body(JOINT_NAMES[j]).id: side for side, joints in FOOT_BODIES.items()
-               for j in joints}  # fmt: skip
+    speeds: list[list[float]] = [[], []]
     jacp = np.zeros((3, model.nv))
-    for contact in data.contact[: data.ncon]:
-        if floor not in (contact.geom1, contact.geom2) or contact.dist > 0:
-            continue
-        other = contact.geom2 if contact.geom1 == floor else contact.geom1
-        side = foot_of.get(int(model.geom_bodyid[other]))
-        if side is None:
-            continue
-        mujoco.mj_jac(model, data, jacp, None, contact.pos, model.geom_bodyid[other])
+    index, other, sides = _floor_foot_contacts(model, data, floor)
+    touching = data.contact.dist[index] <= 0
+    for k, geom, side in zip(index[touching], other[touching], sides[touching], strict=True):
+        body = model.geom_bodyid[geom]
+        mujoco.mj_jac(model, data, jacp, None, data.contact.pos[k], body)
         speeds[side].append(float(np.linalg.norm((jacp @ data.qvel)[:2])))
-    return np.array([np.mean(speeds[s]) if speeds[s] else np.nan for s in ("r", "l")])
+    return np.array([np.mean(s) if s else np.nan for s in speeds])
 
 
 def foot_ground_forces(model: mujoco.MjModel, data: mujoco.MjData, floor: int) -> np.ndarray:
@@ -151,19 +186,13 @@ def foot_ground_forces(model: mujoco.MjModel, data: mujoco.MjData, floor: int) -
     calcaneus and toes): the sum of the floor's contact forces on them in the step that
     ``mj_step2`` (or ``mj_forward``) last solved."""
     out = np.zeros((2, 3))
-    side_of = {model.body(JOINT_NAMES[j]).id: k for k, joints in enumerate(FOOT_BODIES.values())
-               for j in joints}  # fmt: skip
     local = np.zeros(6)
-    for index, contact in enumerate(data.contact[: data.ncon]):
-        if floor not in (contact.geom1, contact.geom2) or contact.efc_address < 0:
-            continue
-        other = contact.geom2 if contact.geom1 == floor else contact.geom1
-        side = side_of.get(int(model.geom_bodyid[other]))
-        if side is None:
-            continue
-        mujoco.mj_contactForce(model, data, index, local)
-        force = contact.frame.reshape(3, 3).T @ local[:3]  # on geom2, from geom1
-        out[side] += force if contact.geom1 == floor else -force
+    index, _, sides = _floor_foot_contacts(model, data, floor)
+    active = data.contact.efc_address[index] >= 0
+    for k, side in zip(index[active], sides[active], strict=True):
+        mujoco.mj_contactForce(model, data, k, local)
+        force = data.contact.frame[k].reshape(3, 3).T @ local[:3]  # on geom2, from geom1
+        out[side] += force if data.contact.geom[k, 0] == floor else -force
     return out
 
 
@@ -185,20 +214,35 @@ def reference_residual(
     return out
 
 
+def _time_left(begin: float, done: float, total: float) -> str:
+    """``", ~N s left"``: the wall time a stage begun at ``begin`` (``time.perf_counter``
+    s) still needs for ``total`` units of work at the rate of its ``done`` so far (nothing
+    before the first unit or after the last)."""
+    if not 0 < done < total:
+        return ""
+    return f", ~{(time.perf_counter() - begin) / done * (total - done):.0f} s left"
+
+
 def _seconds_progress(
     progress: Callable[[str], None] | None, source: str, dt: float, start: float
 ) -> Callable[[str, int, int], None] | None:
     """A ``(what, done, total)`` step-count callback that prints ``what`` through
-    ``progress`` once per simulated second (steps of ``dt`` s)."""
+    ``progress`` once per simulated second (steps of ``dt`` s), or sooner when
+    :data:`PROGRESS_INTERVAL` s of wall time went by since the last line (of any stage;
+    at first, since this call), with the wall time since ``start`` and the time the stage
+    ``what`` still needs (a stage begins at the line before its first)."""
     if progress is None:
         return None
-    shown: dict[str, float] = {}
+    shown: dict[str, tuple[float, float]] = {}  # what: (simulated s shown, stage begun)
+    last = [time.perf_counter()]  # the last line's wall time (at first: this call's)
 
     def report(what: str, done: int, total: int) -> None:
-        if done * dt >= shown.get(what, 0.0) + 1.0 or done == total:
-            shown[what] = float(int(done * dt))
+        now = time.perf_counter()
+        seconds, begun = shown.setdefault(what, (0.0, last[0]))
+        if done * dt >= seconds + 1.0 or now - last[0] >= PROGRESS_INTERVAL or done == total:
+            shown[what], last[0] = (float(int(done * dt)), begun), now
             progress(f"{source}: {what} {done * dt:.1f}/{total * dt:.1f} s, "
-                     f"{time.perf_counter() - start:.0f} s wall")  # fmt: skip
+                     f"{now - start:.0f} s wall{_time_left(begun, done, total)}")  # fmt: skip
 
     return report
 
@@ -237,7 +281,7 @@ def track(
     if planner is not None and residual:
         raise ValueError("the planner tracks without residual: pass residual=False")
     start = time.perf_counter()
-    model, floor = scene_model(built, toe_contact)
+    model, floor = scene_model(built, toe_contact, clip.props or ())
     layout = ModelLayout.from_model(model, built.mapping)
     if duration is not None:
         if duration <= 0:
@@ -251,10 +295,15 @@ def track(
                          else lambda line: progress(f"residual-assisted run: {line}"))  # fmt: skip
     balance = not residual if balance is None else balance
 
+    path = None
+
     def follow(offset: np.ndarray | None) -> tuple[ReferenceMotion, TrackingController, np.ndarray]:
-        """The reference with the root ``offset``, its controller and its own residual."""
-        reference = reference_motion(clip, built, model, model.opt.timestep, root_smoothing,
-                                     balance, offset)  # fmt: skip
+        """The reference with the root ``offset``, its controller and its own residual (the
+        stages no offset changes computed once, for every residual reduction pass)."""
+        nonlocal path
+        if path is None:
+            path = followed_path(clip, built, model, model.opt.timestep, root_smoothing, balance)
+        reference = offset_reference(path, built, model, offset)
         controller = TrackingController(model, layout, reference, floor, gains, residual)
         return reference, controller, reference_residual(model, controller, REFERENCE_STRIDE)
 
@@ -267,12 +316,19 @@ def track(
         raw_residual = clip_residual
     weight = layout.mass * controller.gravity
 
+    first_pass_done: list[float] = []  # the first pass also builds what all passes share
+
     def reduced(done: int) -> None:
+        if done == 1:
+            first_pass_done.append(time.perf_counter())
         if progress is not None:
             left = 100.0 * np.linalg.norm(clip_residual[:, :3], axis=1).mean() / weight
+            # later passes are timed from the first one's end
+            since, counted = (start, 0) if done == 1 else (first_pass_done[0], 1)
+            eta = _time_left(since, done - counted, PASSES + 1 - counted)
             progress(f"{clip.source}: reference residual {left:.1f} % BW after residual "
-                     f"reduction pass {done}/{PASSES + 1}, "
-                     f"{time.perf_counter() - start:.0f} s wall")  # fmt: skip
+                     f"reduction pass {done}/{PASSES + 1}, {time.perf_counter() - start:.0f} "
+                     f"s wall{eta}")  # fmt: skip
 
     if consistent and assisted is None:
         offset = root_filter(reference.trans, reference.dt)
@@ -303,7 +359,7 @@ def track(
     fall_step = None
     is_diverged = False
     steps = n
-    per_second = round(1.0 / reference.dt)
+    per_second, loop_begun = round(1.0 / reference.dt), time.perf_counter()
     for i in range(n):
         mujoco.mj_step1(model, data)
         if diverged(data):
@@ -317,7 +373,8 @@ def track(
             error = 1000 * np.linalg.norm(body_pos[i] - reference.body_pos[i], axis=1).mean()
             wall = time.perf_counter() - start
             progress(f"{clip.source}: {i * reference.dt:.1f}/{(n - 1) * reference.dt:.1f} s, "
-                     f"joint error {error:.0f} mm, {wall:.0f} s wall")  # fmt: skip
+                     f"joint error {error:.0f} mm, {wall:.0f} s wall"
+                     f"{_time_left(loop_begun, i, n - 1)}")  # fmt: skip
         if fallen(body_pos[i], reference.body_pos[i]):
             fall_step, steps = i, i + 1
             break
