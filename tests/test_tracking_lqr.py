@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import functools
 import json
+import re
 
 import mujoco
 import numpy as np
@@ -13,7 +14,7 @@ import scipy.linalg
 from tracking_fixtures import WALK, walk, walk_body
 
 from skel2mjcf.cli.main import main
-from skel2mjcf.tracking import LqrPlanner, track, tracking_report
+from skel2mjcf.tracking import LqrPlanner, lqr, track, tracking_report
 from skel2mjcf.tracking.consistency import PASSES
 from skel2mjcf.tracking.layout import ModelLayout
 from skel2mjcf.tracking.lqr import (
@@ -21,6 +22,7 @@ from skel2mjcf.tracking.lqr import (
     LqrSettings,
     LqrWeights,
     Nominal,
+    linearization_grid,
     linearize,
     lqr_gains,
     riccati_step,
@@ -94,10 +96,13 @@ def _lqr_run():
 
 def test_lqr_run_reports_each_stage() -> None:
     """Progress lines come from the residual reduction, the assisted run, the
-    linearization and the closed loop, before the long stages end."""
+    linearization and the closed loop, before the long stages end; a stage's lines say how
+    long it still takes, until its last."""
     _lqr_run()
     passes = [line for line in PROGRESS if "residual reduction pass" in line]
     assert len(passes) == PASSES + 1 and passes[-1].split("pass ")[1].startswith(f"{PASSES + 1}/")
+    assert all(re.search(r", ~\d+ s left$", line) for line in passes[:-1])
+    assert passes[-1].endswith("s wall")
     assert any(line.endswith("s wall") and "linearized 0.5/0.5 s" in line for line in PROGRESS)
     first = PROGRESS.index(passes[0])
     assert first < PROGRESS.index(next(line for line in PROGRESS if "linearized" in line))
@@ -134,12 +139,18 @@ def test_defect_is_what_removing_the_residual_changes() -> None:
     assert cosine > 0.5
 
 
-def test_gains_do_not_depend_on_the_threads() -> None:
-    """Linearizing in blocks over threads gives the gains of one thread, bit for bit."""
-    assisted = track(walk(), walk_body(), residual=True, duration=0.15)
+@functools.cache
+def _short_nominal() -> Nominal:
+    return _nominal(track(walk(), walk_body(), residual=True, duration=0.15))
+
+
+def test_gains_do_not_depend_on_the_threads(monkeypatch) -> None:
+    """Linearizing in blocks over threads gives the gains of one thread, bit for bit (small
+    blocks, so that the clip's 75 steps span many, the last one short)."""
+    monkeypatch.setattr(lqr, "BLOCK_STEPS", 3)
     model, _ = scene_model(walk_body())
     layout = ModelLayout.from_model(model, walk_body().mapping)
-    nominal = _nominal(assisted)
+    nominal = _short_nominal()
     one = lqr_gains(model, layout, nominal, LqrSettings(threads=1))
     done: list[int] = []
     two = lqr_gains(model, layout, nominal, LqrSettings(threads=2), done.append)
@@ -152,6 +163,39 @@ def test_gains_do_not_depend_on_the_threads() -> None:
     np.testing.assert_array_equal(one[0][0], alone[0][0])
     assert not np.allclose(one[0][0], one[-1][0])
     assert done[-1] == nominal.n_steps - 1 and len(done) >= 2
+
+
+@pytest.mark.parametrize("stride", [1, 3])
+def test_gains_interpolate_the_jacobians_between_the_grid_steps(stride: int, monkeypatch) -> None:
+    """The gains are the Riccati recursion's over every step, with ``A`` and ``B`` of the
+    grid steps (every ``stride``-th and the last) and linearly interpolated in between, and
+    each step's own defect: the recursion written out step by step, all in one block or in
+    blocks of 4 steps."""
+    model, _ = scene_model(walk_body())
+    layout = ModelLayout.from_model(model, walk_body().mapping)
+    nominal = _short_nominal()
+    steps = nominal.n_steps - 1
+    data = mujoco.MjData(model)
+    grid = sorted({*range(0, steps, stride), steps - 1})
+    assert list(linearization_grid(steps, stride)) == grid
+    exact = {i: linearize(model, nominal, i, data, 1e-6) for i in range(steps)}
+    weights = LqrWeights()
+    state_weights = weights.state_weights(layout)
+    value = (np.diag(state_weights), np.zeros(2 * model.nv))
+    gains, feedforward = np.zeros((steps, model.nu, 2 * model.nv)), np.zeros((steps, model.nu))
+    for i in range(steps - 1, -1, -1):
+        before, after = max(g for g in grid if g <= i), min(g for g in grid if g >= i)
+        share = 0.0 if after == before else (i - before) / (after - before)
+        a, b = ((1 - share) * exact[before][k] + share * exact[after][k] for k in range(2))
+        gains[i], feedforward[i], value = riccati_step(a, b, exact[i][2], state_weights,
+                                                       weights.control, value)  # fmt: skip
+    settings = LqrSettings(weights=(weights,), stride=stride)
+    for block in (lqr.BLOCK_STEPS, 2):
+        monkeypatch.setattr(lqr, "BLOCK_STEPS", block)
+        ((got_gains, got_feedforward),) = lqr_gains(model, layout, nominal, settings)
+        np.testing.assert_allclose(got_gains, gains, rtol=1e-5, atol=1e-6 * np.abs(gains).max())
+        np.testing.assert_allclose(got_feedforward, feedforward, rtol=1e-8,
+                                   atol=1e-9 * np.abs(feedforward).max())  # fmt: skip
 
 
 def test_a_falling_regulator_gives_way_to_the_next() -> None:
@@ -202,7 +246,7 @@ def test_lqr_settings_refuse_nonsense() -> None:
     for bad in ({"control": 0.0}, {"hinge": -1.0}, {"velocity": -1.0}):
         with pytest.raises(ValueError):
             LqrWeights(**bad)
-    for bad in ({"threads": 0}, {"epsilon": 0.0}, {"weights": ()}):
+    for bad in ({"threads": 0}, {"epsilon": 0.0}, {"weights": ()}, {"stride": 0}):
         with pytest.raises(ValueError):
             LqrSettings(**bad)
     with pytest.raises(ValueError, match="residual"):

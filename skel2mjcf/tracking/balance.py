@@ -117,6 +117,20 @@ def lateral_shift(
     return scipy.sparse.linalg.spsolve((lhs.T @ lhs).tocsc(), lhs.T @ rhs)
 
 
+def quat_difference(qa: np.ndarray, qb: np.ndarray) -> np.ndarray:
+    """The rotation (..., 3) rad, axis times angle in ``qb``'s frame, that turns the unit
+    quaternions ``qb`` (..., 4) into ``qa`` (..., 4): ``mju_subQuat`` for many at once
+    (the shorter way round)."""
+    w = qb[..., :1] * qa[..., :1] + (qb[..., 1:] * qa[..., 1:]).sum(axis=-1, keepdims=True)
+    axis = (
+        qb[..., :1] * qa[..., 1:] - qa[..., :1] * qb[..., 1:] - np.cross(qb[..., 1:], qa[..., 1:])
+    )
+    sine = np.linalg.norm(axis, axis=-1, keepdims=True)
+    angle = 2 * np.arctan2(sine, w)
+    angle = np.where(angle > np.pi, angle - 2 * np.pi, angle)
+    return np.where(sine > 1e-15, axis * angle / np.maximum(sine, 1e-15), 0.0)
+
+
 class LegSolver:
     """Damped least-squares inverse kinematics of one leg (hip, knee, ankle, subtalar:
     :data:`IK_LEG_DOFS`, within the joint ranges) that brings its calcaneus body to a world
@@ -132,29 +146,57 @@ class LegSolver:
         self.vel = np.array([model.joint(DOF_NAMES[k]).dofadr[0] for k in dofs])
         self.low, self.high = (DOF_RANGES[dofs] * mapping.hinge_scale[dofs, None]).T
         self.body = model.body(f"calcn_{side}").id
-        self.data = mujoco.MjData(model)
-        self._jacp, self._jacr = np.zeros((3, model.nv)), np.zeros((3, model.nv))
-        self._error = np.zeros(6)
 
     def solve(
         self, qpos: np.ndarray, position: np.ndarray, quat: np.ndarray, iterations: int
     ) -> np.ndarray:
-        """``qpos`` (nq,) with this leg's hinges moved, in ``iterations`` Gauss-Newton steps,
-        toward the calcaneus at world ``position`` (3,) m with orientation ``quat`` (4,)."""
-        model, data, error = self.model, self.data, self._error
-        data.qpos[:] = qpos
-        for _ in range(iterations):
+        """``qpos`` (n, nq), each row with this leg's hinges moved, in ``iterations``
+        Gauss-Newton steps, toward the calcaneus at world ``position`` (n, 3) m with
+        orientation ``quat`` (n, 4) (:func:`solve_legs` of this leg alone)."""
+        return solve_legs([self], qpos, position[None], quat[None], iterations)
+
+
+def solve_legs(
+    legs: list[LegSolver],
+    qpos: np.ndarray,
+    position: np.ndarray,
+    quat: np.ndarray,
+    iterations: int,
+) -> np.ndarray:
+    """``qpos`` (n, nq), each row with the hinges of each of ``legs`` (of one model, on
+    different legs) moved, in ``iterations`` Gauss-Newton steps, toward its calcaneus at
+    world ``position`` (L, n, 3) m with orientation ``quat`` (L, n, 4). The rows, and the
+    legs, are independent (one leg's hinges do not move the other's calcaneus): each
+    iteration runs the kinematics once per row for all legs and then solves every leg's
+    and row's damped normal equations at once."""
+    model = legs[0].model
+    data = mujoco.MjData(model)
+    out = np.array(qpos, dtype=float)
+    n, count = len(out), len(legs)
+    bodies = np.array([leg.body for leg in legs])
+    frame_pos, frame_quat = np.empty((n, count, 3)), np.empty((n, count, 4))
+    frame_mat, jac = np.empty((n, count, 9)), np.empty((n, count, 6, model.nv))
+    for _ in range(iterations):
+        for i in range(n):
+            data.qpos[:] = out[i]
             mujoco.mj_kinematics(model, data)
             mujoco.mj_comPos(model, data)
-            error[:3] = position - data.xpos[self.body]
-            mujoco.mju_subQuat(error[3:], quat, data.xquat[self.body])
-            error[3:] = data.xmat[self.body].reshape(3, 3) @ error[3:]  # local -> world
-            mujoco.mj_jacBody(model, data, self._jacp, self._jacr, self.body)
-            jac = np.vstack([self._jacp[:, self.vel], self._jacr[:, self.vel]])
-            normal = jac.T @ jac + self.damping * np.eye(self.vel.size)
-            step = np.linalg.solve(normal, jac.T @ error)
-            data.qpos[self.adr] = np.clip(data.qpos[self.adr] + step, self.low, self.high)
-        return data.qpos.copy()
+            frame_pos[i], frame_quat[i], frame_mat[i] = (
+                data.xpos[bodies], data.xquat[bodies], data.xmat[bodies])  # fmt: skip
+            for k, body in enumerate(bodies):
+                mujoco.mj_jacBody(model, data, jac[i, k, :3], jac[i, k, 3:], body)
+        turn = (
+            frame_mat.reshape(n, count, 3, 3)
+            @ quat_difference(quat.transpose(1, 0, 2), frame_quat)[..., None]
+        )  # local -> world
+        error = np.concatenate([position.transpose(1, 0, 2) - frame_pos, turn[..., 0]], axis=2)
+        for k, leg in enumerate(legs):
+            moved = jac[:, k][:, :, leg.vel]
+            transposed = moved.transpose(0, 2, 1)
+            normal = transposed @ moved + leg.damping * np.eye(leg.vel.size)
+            step = np.linalg.solve(normal, transposed @ error[:, k, :, None])[..., 0]
+            out[:, leg.adr] = np.clip(out[:, leg.adr] + step, leg.low, leg.high)
+    return out
 
 
 def keep_feet(
@@ -167,12 +209,12 @@ def keep_feet(
     """``qpos`` (T, nq) with the leg hinges changed so that each calcaneus body has the pose
     it has in ``targets`` (T, nq) (:class:`LegSolver`, :data:`IK_ITERATIONS` steps of
     ``damping``)."""
-    out = np.array(qpos)
     goal = mujoco.MjData(model)
-    for side in ("r", "l"):
-        leg = LegSolver(model, mapping, side, damping)
-        for i in range(len(out)):
-            goal.qpos[:] = targets[i]
-            mujoco.mj_kinematics(model, goal)
-            out[i] = leg.solve(out[i], goal.xpos[leg.body], goal.xquat[leg.body], IK_ITERATIONS)
-    return out
+    legs = [LegSolver(model, mapping, side, damping) for side in SIDES]
+    bodies = [leg.body for leg in legs]
+    position, quat = np.empty((len(legs), len(qpos), 3)), np.empty((len(legs), len(qpos), 4))
+    for i, row in enumerate(targets):
+        goal.qpos[:] = row
+        mujoco.mj_kinematics(model, goal)
+        position[:, i], quat[:, i] = goal.xpos[bodies], goal.xquat[bodies]
+    return solve_legs(legs, qpos, position, quat, IK_ITERATIONS)

@@ -147,17 +147,19 @@ def floor_contacts(
 ) -> list[tuple[int, np.ndarray, np.ndarray, np.ndarray, float, float]]:
     """Floor contacts in ``data``: (body, point (3,), upward normal (3,), tangents (2, 3),
     friction coefficient, distance (m, < 0: penetrating)), world frame."""
-    found = []
-    for contact in data.contact[: data.ncon]:
-        if floor not in (contact.geom1, contact.geom2):
-            continue
-        foot_is_second = contact.geom1 == floor
-        other = contact.geom2 if foot_is_second else contact.geom1
-        frame = contact.frame.reshape(3, 3)
-        normal = frame[0] if foot_is_second else -frame[0]
-        found.append((int(model.geom_bodyid[other]), contact.pos.copy(), normal, frame[1:],
-                      float(contact.friction[0]), float(contact.dist)))  # fmt: skip
-    return found
+    contacts = data.contact
+    geoms = contacts.geom
+    index = np.flatnonzero((geoms == floor).any(axis=1))
+    if index.size == 0:
+        return []
+    foot_is_second = geoms[index, 0] == floor
+    other = np.where(foot_is_second, geoms[index, 1], geoms[index, 0])
+    frames = contacts.frame[index].reshape(-1, 3, 3)
+    normals = np.where(foot_is_second[:, None], frames[:, 0], -frames[:, 0])
+    return [(int(body), point, normal, tangents, float(friction), float(distance))
+            for body, point, normal, tangents, friction, distance in zip(
+                model.geom_bodyid[other], contacts.pos[index], normals, frames[:, 1:],
+                contacts.friction[index, 0], contacts.dist[index], strict=True)]  # fmt: skip
 
 
 def contact_basis(
@@ -168,17 +170,17 @@ def contact_basis(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Generalized forces (nv, 4·n) of unit forces along the friction-pyramid edges of each
     contact, and the world directions of those edges (4·n, 3)."""
+    if not contacts:
+        return np.zeros((model.nv, 0)), np.zeros((0, 3))
     columns, directions = [], []
     jacp = np.zeros((3, model.nv))
+    edges = np.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]])
     for body, point, normal, tangents, friction, _ in contacts:
         mujoco.mj_jac(model, data, jacp, None, point, body)
-        for tangent in (tangents[0], -tangents[0], tangents[1], -tangents[1]):
-            direction = normal + friction_margin * friction * tangent
-            directions.append(direction)
-            columns.append(jacp.T @ direction)
-    if not columns:
-        return np.zeros((model.nv, 0)), np.zeros((0, 3))
-    return np.stack(columns, axis=1), np.array(directions)
+        edge = normal + friction_margin * friction * (edges @ tangents)
+        directions.append(edge)
+        columns.append(jacp.T @ edge.T)
+    return np.concatenate(columns, axis=1), np.concatenate(directions)
 
 
 class TrackingController:

@@ -17,8 +17,12 @@ optimization", IROS 2012):
    ``mujoco.mjd_transitionFD`` at ``(x_t, u_t, r_t)`` (forward differences, tangent-space
    states: ``δq`` by ``mj_differentiatePos``, 2·nv rows) and the defect
    ``d_t = step(x_t, u_t, r = 0) ⊖ x_{t+1}``, what removing the residual changes in one
-   step. Steps are linearized in parallel threads (MuJoCo releases the GIL), a block at a
-   time, so no more than a block of ``A_t`` is ever held.
+   step. ``A_t, B_t`` are computed every :data:`LINEARIZATION_STRIDE` steps and
+   interpolated linearly in between (the defects are every step's own): the walks'
+   errors change by 2 % at a stride of 2, where a stride of 4 leaves one walk 5 times as
+   far from its reference. Steps are linearized in parallel threads (MuJoCo releases the
+   GIL), a block at a time, the next one while the Riccati recursion of the last runs, so
+   no more than two blocks of ``A_t`` are ever held.
 3. **Riccati recursion** (:func:`riccati_step`), backwards over the clip, of the cost
    ``Σ δxᵀ·Q·δx + δuᵀ·R·δu``: ``Q`` diagonal, per unit² of root translation (m), root
    rotation (rad), hinge angle (rad) and generalized velocity; ``R`` per unit² of motor
@@ -45,7 +49,7 @@ at 2 ms).
 from __future__ import annotations
 
 from collections.abc import Callable
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, replace
 
 import mujoco
@@ -53,8 +57,10 @@ import numpy as np
 
 from skel2mjcf.tracking.layout import ModelLayout
 
-#: Steps linearized per thread in one block of the backward pass.
+#: Linearizations per thread in one block of the backward pass.
 BLOCK_STEPS = 32
+#: Steps from one linearization to the next.
+LINEARIZATION_STRIDE = 2
 
 
 @dataclass(frozen=True)
@@ -108,11 +114,14 @@ DEFAULT_WEIGHTS = (
 class LqrSettings:
     """The regulators' cost ``weights``, in the order the tracker tries them (the next when
     the body falls with the one before); ``epsilon`` the finite difference step of the
-    linearization; ``threads`` that linearize in parallel."""
+    linearization; ``threads`` that linearize in parallel; ``stride`` the steps from one
+    linearization to the next (``A`` and ``B`` are interpolated in between, the defects
+    are every step's own)."""
 
     weights: tuple[LqrWeights, ...] = DEFAULT_WEIGHTS
     epsilon: float = 1e-6
     threads: int = 2
+    stride: int = LINEARIZATION_STRIDE
 
     def __post_init__(self) -> None:
         if not self.weights:
@@ -121,12 +130,15 @@ class LqrSettings:
             raise ValueError(f"LQR epsilon must be > 0, got {self.epsilon}")
         if self.threads < 1:
             raise ValueError(f"LQR threads must be >= 1, got {self.threads}")
+        if self.stride < 1:
+            raise ValueError(f"LQR stride must be >= 1, got {self.stride}")
 
     def report(self) -> dict:
         """The settings as ``report.json`` shows them."""
         return {"time-varying LQR around the residual-assisted run": {
             "weights_in_the_order_tried": [w.report() for w in self.weights],
             "finite_difference_step": self.epsilon,
+            "steps_between_linearizations": self.stride,
         }}  # fmt: skip
 
 
@@ -168,29 +180,48 @@ def state_difference(
     return out
 
 
-def linearize(
-    model: mujoco.MjModel, nominal: Nominal, step: int, data: mujoco.MjData, epsilon: float
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``A`` (2nv, 2nv), ``B`` (2nv, nu) and the defect ``d`` (2nv,) of step ``step`` of
-        ``nominal`` (module docstring, item 2), using ``data`` as scratch (the constraint solver
-    warm-started at the step's own solution, so that the result does not depend on what
-    ``data`` held before)."""
-    n = 2 * model.nv
-    a, b = np.zeros((n, n)), np.zeros((n, model.nu))
+def _warm_started(model: mujoco.MjModel, nominal: Nominal, step: int, data: mujoco.MjData) -> None:
+    """Puts step ``step`` of ``nominal`` into ``data`` (state, controls, applied force), its
+    constraint solver warm-started at the step's own solution, so that what is computed
+    from it does not depend on what ``data`` held before."""
     data.qpos[:], data.qvel[:] = nominal.qpos[step], nominal.qvel[step]
     data.ctrl[:], data.qfrc_applied[:] = nominal.ctrl[step], nominal.applied[step]
     data.qacc_warmstart[:] = 0.0
     mujoco.mj_forward(model, data)
-    # the solver starts from this step's own solution, whatever ``data`` did before
-    warmstart = data.qacc.copy()
-    data.qacc_warmstart[:] = warmstart
+    data.qacc_warmstart[:] = data.qacc
+
+
+def transition_jacobians(
+    model: mujoco.MjModel, nominal: Nominal, step: int, data: mujoco.MjData, epsilon: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """``A`` (2nv, 2nv) and ``B`` (2nv, nu) of step ``step`` of ``nominal`` (module
+    docstring, item 2), using ``data`` as scratch."""
+    n = 2 * model.nv
+    a, b = np.zeros((n, n)), np.zeros((n, model.nu))
+    _warm_started(model, nominal, step, data)
     mujoco.mjd_transitionFD(model, data, epsilon, False, a, b, None, None)
-    data.qpos[:], data.qvel[:] = nominal.qpos[step], nominal.qvel[step]
-    data.qfrc_applied[:], data.qacc_warmstart[:] = 0.0, warmstart
+    return a, b
+
+
+def step_defect(
+    model: mujoco.MjModel, nominal: Nominal, step: int, data: mujoco.MjData
+) -> np.ndarray:
+    """The defect ``d`` (2nv,) of step ``step`` of ``nominal``: where the step ends without
+    the applied force, minus the nominal's next state (module docstring, item 2)."""
+    _warm_started(model, nominal, step, data)
+    data.qfrc_applied[:] = 0.0
     mujoco.mj_step(model, data)
-    defect = state_difference(model, data.qpos, data.qvel, nominal.qpos[step + 1],
-                              nominal.qvel[step + 1])  # fmt: skip
-    return a, b, defect
+    return state_difference(model, data.qpos, data.qvel, nominal.qpos[step + 1],
+                            nominal.qvel[step + 1])  # fmt: skip
+
+
+def linearize(
+    model: mujoco.MjModel, nominal: Nominal, step: int, data: mujoco.MjData, epsilon: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``A`` (2nv, 2nv), ``B`` (2nv, nu) and the defect ``d`` (2nv,) of step ``step`` of
+    ``nominal`` (module docstring, item 2), using ``data`` as scratch."""
+    a, b = transition_jacobians(model, nominal, step, data, epsilon)
+    return a, b, step_defect(model, nominal, step, data)
 
 
 def riccati_step(
@@ -216,6 +247,12 @@ def riccati_step(
     return gain, feedforward, (0.5 * (p_next + p_next.T), a.T @ ahead + cross.T @ feedforward)
 
 
+def linearization_grid(steps: int, stride: int) -> np.ndarray:
+    """The steps (of ``steps``) linearized with ``stride`` steps between them: every
+    ``stride``-th from the first, and the last."""
+    return np.union1d(np.arange(0, steps, stride), [steps - 1])
+
+
 def lqr_gains(
     model: mujoco.MjModel,
     layout: ModelLayout,
@@ -226,33 +263,80 @@ def lqr_gains(
     """For each set of weights of ``settings`` (in order), the feedback gains ``K``
     (T-1, nu, 2nv) float32 and feed-forward changes ``k`` (T-1, nu) of every step of
     ``nominal`` (module docstring, items 2-3); ``progress`` gets the number of steps done
-    after each block."""
+    after each block. ``A`` and ``B`` are computed on :func:`linearization_grid` (every
+    ``settings.stride`` steps) and interpolated linearly in between; each step's defect is
+    its own. Each block of steps is shared out over ``settings.threads`` threads (MuJoCo
+    releases the GIL), Jacobians and defects alike, the next block while this one's
+    Riccati steps run, so two blocks' Jacobians are held at most."""
     steps = nominal.n_steps - 1
     out = [(np.zeros((steps, model.nu, 2 * model.nv), dtype=np.float32),
             np.zeros((steps, model.nu))) for _ in settings.weights]  # fmt: skip
     weights = [w.state_weights(layout) for w in settings.weights]
     values = [(np.diag(w), np.zeros(2 * model.nv)) for w in weights]
-    datas = [mujoco.MjData(model) for _ in range(settings.threads)]
-    block = BLOCK_STEPS * settings.threads
+    threads = settings.threads
+    datas = [mujoco.MjData(model) for _ in range(threads)]
+    grid = linearization_grid(steps, settings.stride)
+    block = BLOCK_STEPS * threads * settings.stride
+    blocks = [(max(0, end - block), end) for end in range(steps, 0, -block)]
+    # each block interpolates between the grid steps from lows[k] to highs[k]; each grid
+    # step is linearized in the first block (from the end) that needs it
+    lows = [int(grid[np.searchsorted(grid, start, side="right") - 1]) for start, _ in blocks]
+    highs = [int(grid[np.searchsorted(grid, end - 1)]) for _, end in blocks]
+    owned = [grid[(grid >= low) & (grid <= high) & (grid < (lows[k - 1] if k else steps))]
+             for k, (low, high) in enumerate(zip(lows, highs, strict=True))]  # fmt: skip
 
-    def linearized(chunk: range, data: mujoco.MjData) -> list:
-        return [linearize(model, nominal, i, data, settings.epsilon) for i in chunk]
+    def work(tasks: list[tuple[str, int]], data: mujoco.MjData) -> list:
+        return [transition_jacobians(model, nominal, i, data, settings.epsilon)
+                if kind == "jacobians" else step_defect(model, nominal, i, data)
+                for kind, i in tasks]  # fmt: skip
 
-    with ThreadPoolExecutor(settings.threads) as pool:
-        for end in range(steps, 0, -block):
-            start = max(0, end - block)
-            chunks = [range(s, min(s + BLOCK_STEPS, end)) for s in range(start, end, BLOCK_STEPS)]
-            parts = pool.map(linearized, chunks, datas[: len(chunks)])
-            models = [row for part in parts for row in part]
+    def submit(k: int) -> list[tuple[list[tuple[str, int]], Future]]:
+        """Block ``k``'s Jacobians and defects, shared out over the threads."""
+        start, end = blocks[k]
+        tasks = [("jacobians", int(g)) for g in owned[k]]
+        tasks += [("defect", i) for i in range(start, end)]
+        shares = [tasks[t::threads] for t in range(threads)]
+        return [
+            (share, pool.submit(work, share, data))
+            for share, data in zip(shares, datas, strict=True)
+        ]
+
+    jacobians: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+    with ThreadPoolExecutor(threads) as pool:
+        pending = submit(0)
+        for k, (start, end) in enumerate(blocks):
+            done = {task: result for share, future in pending
+                    for task, result in zip(share, future.result(), strict=True)}  # fmt: skip
+            # the next block is linearized while this one's Riccati steps run
+            pending = submit(k + 1) if k + 1 < len(blocks) else []
+            jacobians.update({g: done[("jacobians", g)] for g in map(int, owned[k])})
             for i in range(end - 1, start - 1, -1):
-                a, b, defect = models[i - start]
+                a, b = _interpolated(jacobians, grid, i)
+                defect = done[("defect", i)]
                 for j, cost in enumerate(settings.weights):
                     gain, out[j][1][i], values[j] = riccati_step(
                         a, b, defect, weights[j], cost.control, values[j])  # fmt: skip
                     out[j][0][i] = gain
+            needed = highs[k + 1] if k + 1 < len(blocks) else -1
+            for g in [g for g in jacobians if g > needed]:
+                del jacobians[g]
             if progress is not None:
                 progress(steps - start)
     return out
+
+
+def _interpolated(
+    jacobians: dict[int, tuple[np.ndarray, np.ndarray]], grid: np.ndarray, step: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """``A`` and ``B`` at ``step``, linearly interpolated between the grid steps around it
+    (``jacobians``: those grid steps' ``A`` and ``B``)."""
+    index = np.searchsorted(grid, step)
+    if grid[index] == step:
+        return jacobians[int(step)]
+    before, after = int(grid[index - 1]), int(grid[index])
+    weight = (step - before) / (after - before)
+    (a0, b0), (a1, b1) = jacobians[before], jacobians[after]
+    return a0 + weight * (a1 - a0), b0 + weight * (b1 - b0)
 
 
 class LqrPolicy:

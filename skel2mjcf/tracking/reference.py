@@ -28,7 +28,7 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 from scipy.ndimage import gaussian_filter1d, maximum_filter1d
 
-from skel2mjcf.mjcf.scene import geom_lowest_z, lowest_collision_z
+from skel2mjcf.mjcf.scene import geom_lowest_z
 from skel2mjcf.motion import replay
 from skel2mjcf.motion.clip import MotionClip
 from skel2mjcf.motion.resample import unwrap_pelvis
@@ -105,24 +105,56 @@ def body_positions(model: mujoco.MjModel, qpos: np.ndarray) -> np.ndarray:
     return replay.body_positions(model, qpos)[:, body_ids(model)]
 
 
+def geoms_lowest_z(
+    model: mujoco.MjModel, geoms: np.ndarray, xpos: np.ndarray, xmat: np.ndarray
+) -> np.ndarray:
+    """Lowest world z (T, n) m of each geom of ``geoms`` (n,) at T poses, from their world
+    positions ``xpos`` (T, n, 3) and orientations ``xmat`` (T, n, 3, 3): what
+    :func:`~skel2mjcf.mjcf.scene.geom_lowest_z` gives for one pose, for all poses at once
+    (a box's, cylinder's or ellipsoid's from its bounding box's corners)."""
+    out = np.empty(xpos.shape[:2])
+    for k, g in enumerate(geoms):
+        height, up = xpos[:, k, 2], xmat[:, k, 2]  # z of the centre, the world z row
+        size, kind = model.geom_size[g], model.geom_type[g]
+        if kind == mujoco.mjtGeom.mjGEOM_SPHERE:
+            out[:, k] = height - size[0]
+        elif kind == mujoco.mjtGeom.mjGEOM_CAPSULE:
+            out[:, k] = height - np.abs(up[:, 2]) * size[1] - size[0]
+        elif kind == mujoco.mjtGeom.mjGEOM_MESH:
+            mesh = model.geom_dataid[g]
+            adr, num = model.mesh_vertadr[mesh], model.mesh_vertnum[mesh]
+            out[:, k] = height + (up @ model.mesh_vert[adr : adr + num].T).min(axis=1)
+        else:
+            half = size if kind != mujoco.mjtGeom.mjGEOM_CYLINDER else size[[0, 0, 1]]
+            out[:, k] = height - np.abs(up) @ half
+    return out
+
+
 def body_frames(model: mujoco.MjModel, qpos: np.ndarray) -> tuple[np.ndarray, ...]:
     """For each ``qpos`` row: world position (T, nbody, 3) and orientation (T, nbody, 3, 3)
     of every body frame, and each body's clearance (T, nbody): the height of its lowest
     colliding geom point above ``z = 0`` (inf for a body without colliding geoms)."""
     data = mujoco.MjData(model)
-    pos = np.empty((len(qpos), model.nbody, 3))
-    mat = np.empty((len(qpos), model.nbody, 3, 3))
-    clearance = np.full((len(qpos), model.nbody), np.inf)
-    colliding = [g for g in range(model.ngeom) if model.geom_bodyid[g] != 0
-                 and (model.geom_contype[g] or model.geom_conaffinity[g])]  # fmt: skip
+    n = len(qpos)
+    pos = np.empty((n, model.nbody, 3))
+    mat = np.empty((n, model.nbody, 3, 3))
+    colliding = np.array([g for g in range(model.ngeom) if model.geom_bodyid[g] != 0
+                          and (model.geom_contype[g] or model.geom_conaffinity[g])],
+                         dtype=int)  # fmt: skip
+    geom_pos = np.empty((n, colliding.size, 3))
+    geom_mat = np.empty((n, colliding.size, 3, 3))
     for i, row in enumerate(qpos):
         data.qpos[:] = row
         mujoco.mj_kinematics(model, data)
         pos[i] = data.xpos
         mat[i] = data.xmat.reshape(-1, 3, 3)
-        for g in colliding:
-            body = model.geom_bodyid[g]
-            clearance[i, body] = min(clearance[i, body], geom_lowest_z(model, data, g))
+        geom_pos[i] = data.geom_xpos[colliding]
+        geom_mat[i] = data.geom_xmat[colliding].reshape(-1, 3, 3)
+    clearance = np.full((n, model.nbody), np.inf)
+    lowest = geoms_lowest_z(model, colliding, geom_pos, geom_mat)
+    for k, g in enumerate(colliding):
+        body = model.geom_bodyid[g]
+        clearance[:, body] = np.minimum(clearance[:, body], lowest[:, k])
     return pos, mat, clearance
 
 
@@ -153,7 +185,7 @@ def floor_lift(model: mujoco.MjModel, qpos: np.ndarray, dt: float) -> np.ndarray
     """Upward shift (T,) m that keeps the colliding geoms of each ``qpos`` row above
     ``z = 0``: the smooth envelope (:func:`smooth_envelope`, :data:`LIFT_SMOOTHING` s) of
     the penetration depth."""
-    depth = np.maximum(0.0, -np.array([lowest_collision_z(model, row) for row in qpos]))
+    depth = np.maximum(0.0, -body_frames(model, qpos)[2].min(axis=1))
     return smooth_envelope(depth, LIFT_SMOOTHING / dt)
 
 
@@ -218,6 +250,85 @@ def with_leg_poses(clip: MotionClip, mapping, qpos: np.ndarray) -> MotionClip:
     return clip.replace(poses=np.where(legs, poses, clip.poses))
 
 
+@dataclass(frozen=True)
+class FollowedPath:
+    """The stages of a reference that no root offset changes (:func:`followed_path`), so
+    that the residual reduction's passes, which each move the root anew, compute them
+    once: ``clip`` the clip splined at every ``dt`` s; ``followed`` the followed clip (toes
+    on the floor, stance legs planted) and ``trans`` (T, 3) m, SKEL world, its root path
+    (smoothed, lifted by ``lift`` (T,) m, shifted sideways by ``shift`` (T,) m when
+    ``balance``); ``planted`` (T, nq) the followed state before the sideways shift, whose
+    feet the shifted body keeps; ``body_pos`` (T, 24, 3) m the clip's SKEL joints."""
+
+    dt: float
+    clip: MotionClip
+    followed: MotionClip
+    trans: np.ndarray
+    lift: np.ndarray
+    shift: np.ndarray
+    planted: np.ndarray
+    body_pos: np.ndarray
+    balance: bool
+
+
+def followed_path(
+    clip: MotionClip,
+    built,
+    model: mujoco.MjModel,
+    dt: float,
+    root_smoothing: float = 0.0,
+    balance: bool = False,
+    out_of_floor: bool = True,
+) -> FollowedPath:
+    """The offset-free stages of :func:`reference_motion` (same arguments)."""
+    fine = spline_clip(clip, dt)
+    qpos = built.mapping.qpos_from_skel(fine.poses, fine.trans)
+    toes = spline_clip(toes_on_floor(clip, built, model), dt) if out_of_floor else fine
+    trans = np.array(fine.trans)
+    if root_smoothing > 0:
+        trans = gaussian_filter1d(trans, root_smoothing / dt, axis=0, mode="nearest")
+    lift = np.zeros(len(trans))
+    if out_of_floor:
+        lift = floor_lift(model, built.mapping.qpos_from_skel(toes.poses, trans), dt)
+    trans[:, 1] += lift  # SKEL y is up
+    shift = np.zeros(len(trans))
+    planted = built.mapping.qpos_from_skel(toes.poses, trans)
+    if out_of_floor:
+        planted = planted_stance(model, built.mapping, planted, body_frames(model, planted), dt)
+        toes = with_leg_poses(toes, built.mapping, planted)
+    if balance:
+        clearance = body_frames(model, planted)[2]
+        zmp, factor = zero_moment_point(
+            centre_of_mass(model, planted), dt, float(np.linalg.norm(model.opt.gravity))
+        )
+        centres, supported = support_centres(model, planted, clearance, PLANTED_HEIGHT)
+        shift = lateral_shift(zmp, factor, centres, supported, dt)
+        trans[:, LATERAL_AXIS] += shift  # the MuJoCo and SKEL x axes coincide
+    return FollowedPath(dt, fine, toes, trans, lift, shift, planted,
+                        body_positions(model, qpos), balance)  # fmt: skip
+
+
+def offset_reference(
+    path: FollowedPath, built, model: mujoco.MjModel, root_offset: np.ndarray | None = None
+) -> ReferenceMotion:
+    """The reference of ``path`` with the root moved further by ``root_offset`` (T, 3) m,
+    MuJoCo world (see :func:`reference_motion`)."""
+    trans, followed = np.array(path.trans), path.followed
+    if root_offset is not None:
+        trans += root_offset[:, [0, 2, 1]] * [1.0, 1.0, -1.0]  # MuJoCo (x, y, z) = SKEL (x, -z, y)
+    if path.balance or root_offset is not None:
+        shifted = built.mapping.qpos_from_skel(followed.poses, trans)
+        damping = IK_DAMPING if root_offset is None else OFFSET_IK_DAMPING
+        kept = keep_feet(model, built.mapping, shifted, path.planted, damping)
+        followed = with_leg_poses(followed, built.mapping, kept)
+    trajectory = replay.replay(followed.replace(trans=trans), built, model)
+    return ReferenceMotion(
+        path.dt, path.lift, path.shift, np.asarray(path.clip.poses), np.asarray(path.clip.trans),
+        trajectory.qpos, trajectory.qvel, trajectory.qacc, path.body_pos,
+        *body_frames(model, trajectory.qpos), root_offset,
+    )  # fmt: skip
+
+
 def reference_motion(
     clip: MotionClip,
     built,
@@ -242,43 +353,10 @@ def reference_motion(
     kinematics of :data:`~skel2mjcf.tracking.balance.OFFSET_IK_DAMPING`). ``out_of_floor``
     (default) makes the followed state contact-consistent (:func:`toes_on_floor`,
     :func:`floor_lift`); without it the followed state is the clip's own (before any
-    smoothing, balance or offset).
+    smoothing, balance or offset). It is :func:`offset_reference` of
+    :func:`followed_path`: a caller trying several offsets computes the path once.
 
     This is the one reference pipeline of the package: the tracker and dm_control's
     ``Track`` task (:mod:`skel2mjcf.dm_control.tasks.trajectory`) both follow it."""
-    fine = spline_clip(clip, dt)
-    qpos = built.mapping.qpos_from_skel(fine.poses, fine.trans)
-    toes = spline_clip(toes_on_floor(clip, built, model), dt) if out_of_floor else fine
-    trans = np.array(fine.trans)
-    if root_smoothing > 0:
-        trans = gaussian_filter1d(trans, root_smoothing / dt, axis=0, mode="nearest")
-    lift = np.zeros(len(trans))
-    if out_of_floor:
-        lift = floor_lift(model, built.mapping.qpos_from_skel(toes.poses, trans), dt)
-    trans[:, 1] += lift  # SKEL y is up
-    shift = np.zeros(len(trans))
-    followed = built.mapping.qpos_from_skel(toes.poses, trans)
-    if out_of_floor:
-        followed = planted_stance(model, built.mapping, followed, body_frames(model, followed), dt)
-        toes = with_leg_poses(toes, built.mapping, followed)
-    if balance:
-        clearance = body_frames(model, followed)[2]
-        zmp, factor = zero_moment_point(
-            centre_of_mass(model, followed), dt, float(np.linalg.norm(model.opt.gravity))
-        )
-        centres, supported = support_centres(model, followed, clearance, PLANTED_HEIGHT)
-        shift = lateral_shift(zmp, factor, centres, supported, dt)
-        trans[:, LATERAL_AXIS] += shift  # the MuJoCo and SKEL x axes coincide
-    if root_offset is not None:
-        trans += root_offset[:, [0, 2, 1]] * [1.0, 1.0, -1.0]  # MuJoCo (x, y, z) = SKEL (x, -z, y)
-    if balance or root_offset is not None:
-        shifted = built.mapping.qpos_from_skel(toes.poses, trans)
-        damping = IK_DAMPING if root_offset is None else OFFSET_IK_DAMPING
-        kept = keep_feet(model, built.mapping, shifted, followed, damping)
-        toes = with_leg_poses(toes, built.mapping, kept)
-    trajectory = replay.replay(toes.replace(trans=trans), built, model)
-    return ReferenceMotion(
-        dt, lift, shift, np.asarray(fine.poses), np.asarray(fine.trans), trajectory.qpos,
-        trajectory.qvel, trajectory.qacc, body_positions(model, qpos),
-        *body_frames(model, trajectory.qpos), root_offset,
-    )  # fmt: skip
+    path = followed_path(clip, built, model, dt, root_smoothing, balance, out_of_floor)
+    return offset_reference(path, built, model, root_offset)

@@ -153,19 +153,21 @@ def planted_stance(
     frame_pos, frame_mat, clearance = frames
     change = np.zeros((len(qpos), model.nv))
     legs = [LegSolver(model, mapping, side) for side in SIDES]
-    quat = np.zeros(4)
     feet = [[model.body(f"{b}_{side}").id for b in FOOT] for side in SIDES]
     standing = stance_mask(clearance, frame_pos, feet, dt)
     for bodies, stands, leg in zip(feet, standing, legs, strict=True):
         held = slide(sole_velocity(model, frame_pos, frame_mat, bodies, dt), stands, dt)
-        for i in range(len(qpos)):
-            sink = sink_depth(float(clearance[i, bodies].min())) if stands[i] else 0.0
-            if sink == 0.0 and not held[i].any():
-                continue
-            mujoco.mju_mat2Quat(quat, frame_mat[i, leg.body].ravel())
-            position = frame_pos[i, leg.body] - [held[i, 0], held[i, 1], sink]
-            solved = leg.solve(qpos[i], position, quat, IK_ITERATIONS)
-            change[i, leg.vel] = solved[leg.adr] - qpos[i, leg.adr]
+        lowest = clearance[:, bodies].min(axis=1)
+        sink = np.where(stands, [sink_depth(float(c)) for c in lowest], 0.0)
+        rows = np.flatnonzero((sink != 0.0) | held.any(axis=1))
+        if rows.size == 0:
+            continue
+        quats = np.empty((rows.size, 4))
+        for k, i in enumerate(rows):
+            mujoco.mju_mat2Quat(quats[k], frame_mat[i, leg.body].ravel())
+        positions = frame_pos[rows, leg.body] - np.column_stack([held[rows], sink[rows]])
+        solved = leg.solve(qpos[rows], positions, quats, IK_ITERATIONS)
+        change[rows[:, None], leg.vel] = solved[:, leg.adr] - qpos[rows][:, leg.adr]
     change = gaussian_filter1d(change, SMOOTHING / dt, axis=0, mode="nearest")
     out = np.array(qpos)
     for leg in legs:
