@@ -21,6 +21,22 @@ def add_model_dir_argument(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def add_muscle_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--muscles MODEL.osim`` and ``--muscle-set``: muscles lent by an OpenSim model."""
+    from skel2mjcf.muscles.build import MUSCLE_SETS
+
+    group = parser.add_argument_group("muscles (pip install 'skel2mjcf[opensim]')")
+    group.add_argument(
+        "--muscles", metavar="MODEL.osim",
+        help="add the OpenSim model's muscles as MuJoCo tendons and muscle actuators; the "
+        "DOFs no muscle crosses keep their --actuators (reserve actuators)",
+    )  # fmt: skip
+    group.add_argument(
+        "--muscle-set", choices=MUSCLE_SETS, default="legs",
+        help="legs: muscles on the pelvis and legs only; all: also the trunk's (legs)",
+    )  # fmt: skip
+
+
 def add_batch_arguments(parser: argparse.ArgumentParser, jobs_default: int | None) -> None:
     """The options of commands that run a batch of items (:mod:`skel2mjcf.cli.batch`)."""
     from skel2mjcf.cli.batch import EXECUTORS, RAY_ADDRESS_ENV

@@ -28,6 +28,7 @@ import numpy as np
 from skel2mjcf.cli.args import (
     add_batch_arguments,
     add_model_dir_argument,
+    add_muscle_arguments,
     check_batch_arguments,
     warnings_to_stderr,
 )
@@ -83,6 +84,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--report-poses", type=int, default=100, metavar="N", help="poses in the match report"
     )
+    add_muscle_arguments(parser)
     add_batch_arguments(parser, jobs_default=None)
 
 
@@ -99,6 +101,8 @@ class Job:
     options: dict
     report_poses: int | None
     force: bool
+    muscles: str | None = None
+    muscle_set: str = "legs"
 
 
 @dataclass(frozen=True)
@@ -115,6 +119,7 @@ class JobResult:
     drift_line: str | None = None
     drift_m: float | None = None
     drift_passed: bool | None = None
+    muscles_line: str | None = None
 
 
 def _check_positive(value: float | None, what: str) -> None:
@@ -152,6 +157,28 @@ def _subjects(args: argparse.Namespace) -> tuple[list[str], list[str], np.ndarra
     return names, genders, betas
 
 
+def _check_muscles(args: argparse.Namespace) -> str | None:
+    """The absolute path of ``--muscles`` once its model is known to lend muscles, or None;
+    raises :class:`InputError` (a missing ``opensim`` package, a bad file)."""
+    if not args.muscles:
+        return None
+    from skel2mjcf.cli.extras import missing
+
+    problem = missing("opensim")
+    if problem:
+        raise InputError(f"--muscles: {problem}")
+    from skel2mjcf.muscles.build import check_muscle_source
+
+    path = Path(args.muscles)
+    if not path.is_file():
+        raise InputError(f"--muscles {path}: no such OpenSim model file")
+    try:
+        check_muscle_source(path, args.muscle_set)
+    except (InputError, ValueError) as exc:
+        raise InputError(f"--muscles: {' '.join(str(exc).split())}") from None
+    return str(path.resolve())
+
+
 def prepare_jobs(args: argparse.Namespace) -> tuple[list[Job], SkelModel]:
     """Validate ``args`` and turn them into jobs; raises :class:`InputError`."""
     if not args.betas:
@@ -182,6 +209,7 @@ def prepare_jobs(args: argparse.Namespace) -> tuple[list[Job], SkelModel]:
             " ..." if len(existing) > 3 else ""
         )
         raise InputError(f"{shown} already exist(s); use --force to replace or --resume")
+    muscles = _check_muscles(args)
     options = {
         "root": args.root,
         "collision": args.collision,
@@ -193,7 +221,8 @@ def prepare_jobs(args: argparse.Namespace) -> tuple[list[Job], SkelModel]:
     }
     jobs = [
         Job(i, name, betas[i], gender, args.model_dir, str(out), options,
-            None if args.no_report else args.report_poses, args.force or name in existing)
+            None if args.no_report else args.report_poses, args.force or name in existing,
+            muscles, args.muscle_set)
         for i, (name, gender) in enumerate(zip(names, genders, strict=True))
     ]  # fmt: skip
     return jobs, models[genders[0]]
@@ -209,6 +238,12 @@ def run_job(job: Job) -> JobResult:
     start = time.perf_counter()
     model = _model(job.model_source, job.gender)
     built = build_from_model(job.betas, model=model, name=job.name, **job.options)
+    metadata, muscles_line = None, None
+    if job.muscles is not None:
+        from skel2mjcf.muscles import add_muscles
+
+        lent = add_muscles(built, job.muscles, job.muscle_set)
+        metadata, muscles_line = {"muscles": lent.to_dict()}, lent.format_line()
     checks: dict = {}
     report = drift = None
     if job.report_poses is not None:
@@ -225,6 +260,7 @@ def run_job(job: Job) -> JobResult:
         built, job.out, job.name, force=job.force,
         report=None if report is None else {"match": report.to_dict(), "physics": drift.to_dict()},
         report_text=None if report is None else checks["report_text"] + "\n" + checks["drift_line"],
+        metadata=metadata,
     )  # fmt: skip
     summary = model_summary(built.compile())
     return JobResult(
@@ -233,6 +269,7 @@ def run_job(job: Job) -> JobResult:
         total_mass_kg=summary["total_mass_kg"],
         height_m=summary["height_m"],
         mass_table=format_mass_fraction_table(summary["segment_mass_table"]),
+        muscles_line=muscles_line,
         **checks,
     )
 
@@ -258,6 +295,8 @@ def _print_single(result: JobResult) -> None:
     print(f"wrote {result.path} in {result.seconds:.2f} s")
     print(f"total mass {result.total_mass_kg:.2f} kg, height {result.height_m:.3f} m")
     print(result.mass_table)
+    if result.muscles_line:
+        print(result.muscles_line)
     if result.report_text:
         print(result.report_text)
         print(result.drift_line)

@@ -1,0 +1,176 @@
+"""``add_muscles()``: a user's OpenSim muscles on a built SKEL body (:class:`BuiltModel`).
+
+Steps: read the muscles at the OpenSim model's neutral pose
+(:mod:`~skel2mjcf.muscles.osim_muscles`), keep the chosen set (:data:`MUSCLE_SETS`),
+calibrate SKEL's neutral pose on the OpenSim model and place every path point and wrap
+surface on its SKEL bone (:mod:`~skel2mjcf.muscles.placement`), add a patella body coupled
+to the knee where the OpenSim model couples its patella (:mod:`~skel2mjcf.muscles.patella`;
+it rebuilds the pose mapping and the keyframes), write sites, wrapping geoms and spatial
+tendons (:mod:`~skel2mjcf.muscles.paths`), sweep the tendons over the joint
+ranges (:mod:`~skel2mjcf.muscles.sampling`), add one ``<muscle>`` actuator per tendon with
+the mapped parameters (:mod:`~skel2mjcf.muscles.parameters`), and remove the torque
+motors of the hinges a muscle crosses: the motors left are the reserve actuators of the
+DOFs no muscle crosses (arms, trunk, ...). The simulation options are set again (muscles
+have activation dynamics: the ``implicitfast`` integrator).
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import mujoco
+
+from skel2mjcf.convert.opensim_fit import Mapping, calibrate
+from skel2mjcf.mjcf.assemble import BuiltModel
+from skel2mjcf.mjcf.scene import configure_options
+from skel2mjcf.muscles.osim_muscles import OsimMuscle, OsimMuscleModel
+from skel2mjcf.muscles.parameters import MuscleParameters, muscle_parameters
+from skel2mjcf.muscles.patella import CoupledPatella, add_coupled_patellae
+from skel2mjcf.muscles.paths import PathStats, add_muscle_path
+from skel2mjcf.muscles.placement import LEG_BONES, body_placements, skel_bone_of
+from skel2mjcf.muscles.sampling import sweep_tendons
+from skel2mjcf.skel.forward import SkelReference
+
+#: ``legs``: muscles whose every path point is on a pelvis or leg bone; ``all``: every
+#: muscle whose path points are all on bodies with a SKEL bone (adds the trunk's).
+MUSCLE_SETS = ("legs", "all")
+
+
+@dataclass
+class MuscleSummary:
+    """What :func:`add_muscles` built: the muscles (their parameters), the OpenSim muscles
+    left out (name → why), the hinges the muscles cross (no motor), the reserve motors,
+    the wrap surfaces dropped and the coupled patellae."""
+
+    source: str
+    muscle_set: str
+    parameters: list[MuscleParameters]
+    skipped: dict[str, str]
+    crossed: tuple[str, ...]
+    reserves: tuple[str, ...]
+    dropped_wraps: list[str] = field(default_factory=list)
+    patellae: list[CoupledPatella] = field(default_factory=list)
+
+    def to_dict(self) -> dict:
+        """JSON-able record for ``model.json``."""
+        return {
+            "source": self.source,
+            "muscle_set": self.muscle_set,
+            "muscles": [asdict(p) for p in self.parameters],
+            "skipped": self.skipped,
+            "crossed_dofs": list(self.crossed),
+            "reserve_actuators": list(self.reserves),
+            "dropped_wraps": self.dropped_wraps,
+            "coupled_patellae": {
+                p.body: dict(zip((j.name for j in p.joints), p.fit_errors, strict=True))
+                for p in self.patellae
+            },
+        }
+
+    def format_line(self) -> str:
+        return (
+            f"muscles: {len(self.parameters)} from {Path(self.source).name} ({self.muscle_set}), "
+            f"{len(self.skipped)} left out; {len(self.crossed)} DOFs crossed, "
+            f"{len(self.reserves)} reserve motors"
+        )
+
+
+def _selected(
+    muscles: list[OsimMuscle], mapping: Mapping, muscle_set: str
+) -> tuple[list[OsimMuscle], dict[str, str]]:
+    keep, skipped = [], {}
+    for muscle in muscles:
+        bones = {
+            b: skel_bone_of(b, mapping) for b in muscle.bodies | {w.body for w in muscle.wraps}
+        }
+        missing = sorted(b for b, bone in bones.items() if bone is None)
+        if missing:
+            skipped[muscle.name] = f"no SKEL bone for {', '.join(missing)}"
+        elif len(muscle.points) < 2:
+            skipped[muscle.name] = "fewer than two active path points"
+        elif muscle_set == "legs" and not set(bones.values()) <= set(LEG_BONES):
+            skipped[muscle.name] = "not a leg muscle"
+        else:
+            keep.append(muscle)
+    return keep, skipped
+
+
+def _load(
+    osim_path: str | os.PathLike, muscle_set: str
+) -> tuple[OsimMuscleModel, Mapping, list[OsimMuscle], dict[str, str]]:
+    """The OpenSim model, its bone correspondence, the muscles of the set and those left
+    out (name → why)."""
+    if muscle_set not in MUSCLE_SETS:
+        raise ValueError(f"muscle_set={muscle_set!r}: expected one of {', '.join(MUSCLE_SETS)}")
+    source = OsimMuscleModel(osim_path)
+    mapping = Mapping.of(source.kinematics)
+    muscles, skipped = _selected(source.muscles(), mapping, muscle_set)
+    if not muscles:
+        raise ValueError(f"{osim_path}: no {muscle_set} muscle with every point on a SKEL bone")
+    return source, mapping, muscles, skipped
+
+
+def check_muscle_source(osim_path: str | os.PathLike, muscle_set: str) -> int:
+    """How many muscles of ``muscle_set`` the OpenSim model ``osim_path`` lends a SKEL
+    body (>0); raises as :func:`add_muscles` would, before any body is built."""
+    return len(_load(osim_path, muscle_set)[2])
+
+
+def add_muscles(
+    built: BuiltModel, osim_path: str | os.PathLike, muscle_set: str = "legs"
+) -> MuscleSummary:
+    """Add the muscles of the OpenSim model ``osim_path`` to ``built`` (in place; see the
+    module doc). Raises :class:`skel2mjcf.motion.clip.MotionFileError` for a file OpenSim
+    cannot load, ValueError for a model without the bodies the correspondence needs or
+    without any muscle of the set."""
+    source, mapping, muscles, skipped = _load(osim_path, muscle_set)
+    reference = SkelReference(built.skel_model)
+    neutral_pose, _ = calibrate(reference, built.betas, source.kinematics, mapping)
+    bodies = {p.body for m in muscles for p in m.points} | {
+        w.body for m in muscles for w in m.wraps
+    }
+    spec = built.spec
+    placements = body_placements(
+        bodies, source.kinematics, mapping, reference, built.betas, spec.compile(),
+        built.mapping, neutral_pose,
+    )  # fmt: skip
+    patellae = []
+    if built.options.get("physics", "exact") == "exact":  # "fast" has no equality constraints
+        patellae = add_coupled_patellae(built, source.kinematics, mapping, reference, placements)
+    if patellae:
+        placements = body_placements(
+            bodies, source.kinematics, mapping, reference, built.betas, spec.compile(),
+            built.mapping, neutral_pose, {p.osim_body: (p.femur, p.body) for p in patellae},
+        )  # fmt: skip
+    stats = PathStats()
+    names = tuple(add_muscle_path(spec, m, placements, stats) for m in muscles)
+    sweep = sweep_tendons(spec.compile(), built.mapping, names, neutral_pose)
+    parameters = []
+    for k, muscle in enumerate(muscles):
+        params = muscle_parameters(muscle, sweep.neutral[k], (sweep.minimum[k], sweep.maximum[k]))
+        _add_muscle_actuator(spec, params)
+        parameters.append(params)
+    crossed = tuple(sorted({dof for dofs in sweep.crossed for dof in dofs}))
+    for dof in crossed:
+        motor = spec.actuator(dof)
+        if motor is not None:
+            spec.delete(motor)
+    configure_options(spec)
+    reserves = tuple(a.name for a in spec.actuators if a.trntype == mujoco.mjtTrn.mjTRN_JOINT)
+    return MuscleSummary(
+        str(osim_path), muscle_set, parameters, skipped, crossed, reserves, stats.dropped_wraps,
+        patellae,
+    )  # fmt: skip
+
+
+def _add_muscle_actuator(spec: mujoco.MjSpec, params: MuscleParameters) -> None:
+    act = spec.add_actuator(
+        name=params.name, target=params.name, trntype=mujoco.mjtTrn.mjTRN_TENDON
+    )
+    act.set_to_muscle(
+        timeconst=list(params.timeconst), tausmooth=0.0, range=list(params.range),
+        force=params.force, vmax=params.vmax,
+    )  # fmt: skip
+    act.lengthrange = list(params.lengthrange)
