@@ -14,7 +14,9 @@ Prints (and with ``--json`` writes) what the conversion must get right:
 * the lowest foot skin point of each step (it should touch y = 0 within 1 cm);
 * with ``--treadmill``: the stance foot's direction of motion against its heel-to-toe
   line, and its speed after ``--treadmill-speed`` at the estimated belt speed;
-* peak root acceleration after filtering; conversion wall time;
+* peak root acceleration after filtering; conversion wall and CPU time, in all and per
+  1000 frames (the synthetic stand-in, built once per process, is built before and timed
+  on its own: ``stand_in_seconds``), with the load average;
 * with ``--fit-betas``: segment lengths and stature of the fitted body against the model
   (``--static``: a static-trial .trc whose ``Top.Head`` marker gives the measured height).
 """
@@ -23,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import time
 import warnings
 from dataclasses import replace
@@ -114,11 +117,16 @@ def main() -> None:
     # no belt first, so the floor and the stance foot are measured as the file has them
     options = ConversionOptions(osim=args.osim, fit_betas=args.fit_betas, treadmill_speed=0.0)
     start = time.perf_counter()
+    model = load_model(None, "male")
+    stand_in = time.perf_counter() - start
+    start, cpu = time.perf_counter(), time.process_time()
     clip, report = convert_motion(args.motion, options)
+    wall, cpu = time.perf_counter() - start, time.process_time() - cpu
     result = {"motion": args.motion, "frames": clip.n_frames, "fps": clip.fps,
-              "convert_seconds": time.perf_counter() - start,
-              "fit_seconds": report["fit_seconds"]}  # fmt: skip
-    model = load_model(None, clip.gender or "male")
+              "stand_in_seconds": stand_in, "convert_seconds": wall, "convert_cpu_seconds": cpu,
+              "seconds_per_1000_frames": 1000.0 * wall / clip.n_frames,
+              "cpu_seconds_per_1000_frames": 1000.0 * cpu / clip.n_frames,
+              "fit_seconds": report["fit_seconds"], "load_average": os.getloadavg()[0]}  # fmt: skip
     reference = SkelReference(model)
     osim = OpenSimModel(args.osim)
     mapping = Mapping.of(osim)

@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from skel2mjcf.convert import fit as fit_module
 from skel2mjcf.convert.fit import (
     COARSE_STRIDE,
     HIPS,
@@ -211,3 +212,18 @@ def test_coarse_pass_warm_starts_the_pass_over_all_frames(reference) -> None:
     cold_error = np.abs(cold.x[:, : len(free)] - poses[:, free]).max()
     assert cold_error > np.radians(3.0)  # one iteration is not enough from that start
     assert warm_error < 0.25 * cold_error
+
+
+def test_windows_solve_each_frame_as_all_frames_at_once(reference, monkeypatch) -> None:
+    """Frames are independent problems: solved two frames at a time (five windows, the last
+    one short), every frame comes out exactly as when all are solved together."""
+    rng = np.random.default_rng(4)
+    n = 3 * COARSE_STRIDE + 1
+    poses, trans, targets = _walk_like(reference, n, rng)
+    start = np.concatenate([poses, trans], axis=1)
+    start[:, targets.free] += rng.uniform(-0.05, 0.05, len(targets.free))
+    together = fit_poses(reference, BETAS, targets, start, iterations=5)
+    monkeypatch.setattr(fit_module, "WINDOW", 2)
+    windowed = fit_poses(reference, BETAS, targets, start, iterations=5)
+    np.testing.assert_array_equal(windowed.poses, together.poses)
+    np.testing.assert_array_equal(windowed.trans, together.trans)

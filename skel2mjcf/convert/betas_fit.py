@@ -119,3 +119,20 @@ def fit_betas(
 
     bound = np.full(NUM_BETAS, _BETA_LIMIT)
     return least_squares(residual, np.zeros((1, NUM_BETAS)), -bound, bound, iterations=50).x[0]
+
+
+def betas_with_stature(reference: SkelReference, betas: np.ndarray, stature_m: float) -> np.ndarray:
+    """β (10,) closest to ``betas`` whose rest-pose stature is ``stature_m`` (m): the
+    smallest shape change that makes the body that tall (to 0.1 mm), for a clip without an
+    OpenSim model to fit again."""
+    betas = np.asarray(betas, dtype=np.float64)
+
+    def residual(x: np.ndarray, rows: np.ndarray) -> np.ndarray:
+        heights = _heights(reference, x)[0]
+        return np.concatenate(
+            [(MEASURED_STATURE_WEIGHT * (heights - stature_m) / stature_m)[:, None],
+             _PRIOR * (x - betas)], axis=1,
+        )  # fmt: skip
+
+    bound = np.full(NUM_BETAS, _BETA_LIMIT)
+    return least_squares(residual, betas[None], -bound, bound, iterations=50).x[0]

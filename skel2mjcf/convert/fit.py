@@ -3,14 +3,15 @@
 The targets (:class:`Targets`, SKEL world, metres, radians) say, per frame, where SKEL's
 bones should point: a full orientation for each mapped bone (SKEL's ``joints_ori``), the
 unit direction from one joint centre to another for the long bones, and where the
-midpoint of the hip centres should be. :func:`fit_poses` solves all frames at once with
+midpoint of the hip centres should be. :func:`fit_poses` solves many frames at once with
 the batched Levenberg-Marquardt of :mod:`skel2mjcf.convert.solver`, keeping every DOF in
 :data:`skel2mjcf.skel.skeleton.DOF_RANGES` (the root is free). Its Jacobian is analytic: a
 DOF ``k`` turns every bone below it with angular velocity ``ω_k``
 (:meth:`SkelReference.world_dof_axes`) and moves a joint centre ``p`` by ``ω_k × (p -
 o_k)``; the small translations of the spine and scapula joints are left out of the
 Jacobian (not of the residual). Frames are warm-started: a coarse pass over every
-``COARSE_STRIDE``-th frame, interpolated, starts the pass over all frames.
+``COARSE_STRIDE``-th frame, interpolated, starts the pass over all frames. Both passes
+solve ``WINDOW`` frames at a time, so that a long clip's memory stays bounded.
 
 Residuals and weights (per frame): orientation ``vee(skew(T·Rᵀ))`` (≈ sin of the angle
 error, 1 per rad), direction difference (5 per unit vector), hip-midpoint position (10
@@ -22,15 +23,18 @@ fixes DOFs nothing observes.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
-from skel2mjcf.convert.solver import least_squares
+from skel2mjcf.convert.solver import RowMemo, least_squares
 from skel2mjcf.skel.forward import SkelReference
 from skel2mjcf.skel.skeleton import DOF_JOINT, DOF_NAMES, DOF_RANGES, NUM_DOFS, PARENTS
 
 W_ROT, W_DIR, W_ROOT, W_TIE, W_PRIOR = 1.0, 5.0, 10.0, 0.3, 0.01
 COARSE_STRIDE = 8
+#: Frames solved together: a window's Jacobians take ~45 MB.
+WINDOW = 1024
 ROOT_DOFS = (0, 1, 2)
 HIPS = (1, 6)
 LUMBAR, THORAX = (17, 18, 19), (20, 21, 22)
@@ -83,6 +87,15 @@ def vee_skew(matrix: np.ndarray) -> np.ndarray:
     )
 
 
+class Kinematics(NamedTuple):
+    """What the fit uses of a forward pass: ``joints`` (B, 24, 3) m, ``joints_ori``
+    (B, 24, 3, 3) and ``joint_transforms`` (B, 24, 4, 4), SKEL world."""
+
+    joints: np.ndarray
+    joints_ori: np.ndarray
+    joint_transforms: np.ndarray
+
+
 class PoseFit:
     """Residuals and analytic Jacobian of SKEL poses against :class:`Targets`."""
 
@@ -93,22 +106,29 @@ class PoseFit:
         self.free = np.asarray(targets.free)
         free_set = set(self.free.tolist())
         self.tie = [(a, b) for a, b in zip(LUMBAR, THORAX, strict=True) if {a, b} <= free_set]
+        self._kinematics = RowMemo(len(targets.root), len(self.free) + 3, self._compute)
 
     def poses(self, x: np.ndarray, rows: np.ndarray) -> np.ndarray:
         q = self.targets.base[rows].copy()
         q[:, self.free] = x[:, : len(self.free)]
         return q
 
-    def _forward(self, x: np.ndarray, rows: np.ndarray):
-        q = self.poses(x, rows)
-        return q, self.reference.forward(q, self.betas, x[:, -3:], skin=False, skeleton_mesh=False)
+    def _compute(self, x: np.ndarray, rows: np.ndarray) -> Kinematics:
+        out = self.reference.forward(
+            self.poses(x, rows), self.betas, x[:, -3:], skin=False, skeleton_mesh=False
+        )
+        return Kinematics(out.joints, out.joints_ori, out.joint_transforms)
+
+    def _forward(self, x: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, Kinematics]:
+        """Poses and kinematics of parameters ``x`` of frames ``rows``."""
+        return self.poses(x, rows), Kinematics(*self._kinematics(x, rows))
 
     def residual(self, x: np.ndarray, rows: np.ndarray) -> np.ndarray:
         q, out = self._forward(x, rows)
         t = self.targets
         parts = [
             W_ROT * vee_skew(t.rotations[rows] @ np.swapaxes(out.joints_ori[:, t.bones], -1, -2)),
-            W_DIR * (self._directions(out.joints)[0] - t.directions[rows]),
+            W_DIR * (self._directions(out.joints) - t.directions[rows]),
             W_ROOT * (out.joints[:, list(HIPS)].mean(axis=1) - t.root[rows])[:, None],
         ]
         flat = [p.reshape(len(rows), -1) for p in parts]
@@ -118,18 +138,16 @@ class PoseFit:
         flat.append(W_PRIOR * (q[:, self.free] - t.base[rows][:, self.free]))
         return np.concatenate(flat, axis=1)
 
-    def _directions(self, joints: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _directions(self, joints: np.ndarray) -> np.ndarray:
         pairs = self.targets.pairs
         vec = joints[:, pairs[:, 1]] - joints[:, pairs[:, 0]]
-        length = np.linalg.norm(vec, axis=-1, keepdims=True)
-        return vec / length, length
+        return vec / np.linalg.norm(vec, axis=-1, keepdims=True)
 
     def jacobian(self, x: np.ndarray, rows: np.ndarray) -> np.ndarray:
         q, out = self._forward(x, rows)
         t, free = self.targets, self.free
         omega = self.reference.world_dof_axes(self.betas, q, out.joint_transforms)[:, free]
         owner = DOF_JOINT[free]
-        origin = out.joints[:, owner]  # (B, F, 3) joint each free DOF turns about
         batch, n_free = len(rows), len(free)
         blocks = []
         # Orientations: turning a bone by δω changes A = T·Rᵀ into A·exp(-[δω]), so the
@@ -137,24 +155,14 @@ class PoseFit:
         mask = _ABOVE[t.bones][:, owner].astype(float)  # (S, F)
         error = t.rotations[rows] @ np.swapaxes(out.joints_ori[:, t.bones], -1, -2)
         lin = np.stack([vee_skew(error @ _CROSS[i]) for i in range(3)], axis=-1)  # (B, S, 3, 3)
-        rot = -W_ROT * np.einsum("bsci,sf,bfi->bscf", lin, mask, omega)
+        rot = -W_ROT * (lin @ np.swapaxes(omega, 1, 2)[:, None]) * mask[None, :, None]
         blocks.append(np.concatenate([rot, np.zeros(rot.shape[:3] + (3,))], axis=-1))
         # Directions: d(unit)/dq through ω_k × (p - o_k) at both ends.
-        unit, length = self._directions(out.joints)
-
-        def moved(joint_ids: np.ndarray) -> np.ndarray:  # (B, D, 3, F)
-            strict = _ABOVE[joint_ids][:, owner] & (owner[None] != joint_ids[:, None])
-            arm = out.joints[:, joint_ids][:, :, None] - origin[:, None]  # (B, D, F, 3)
-            return np.swapaxes(np.cross(omega[:, None], arm), -1, -2) * strict[None, :, None]
-
-        pairs = t.pairs
-        delta = moved(pairs[:, 1]) - moved(pairs[:, 0])
-        project = (np.eye(3) - unit[..., :, None] * unit[..., None, :]) / length[..., None]
-        direc = W_DIR * np.einsum("bdij,bdjf->bdif", project, delta)
+        direc = W_DIR * direction_jacobian(out.joints, omega, owner, t.pairs)
         blocks.append(np.concatenate([direc, np.zeros(direc.shape[:3] + (3,))], axis=-1))
         # Hip midpoint: the root DOFs move it; trans moves it one to one.
         hips = np.array(HIPS)
-        root = moved(hips).mean(axis=1)[:, None]  # (B, 1, 3, F)
+        root = point_jacobian(out.joints, omega, owner, hips).mean(axis=1)[:, None]
         root_full = np.concatenate([root, np.broadcast_to(np.eye(3), (batch, 1, 3, 3))], -1)
         blocks.append(W_ROOT * root_full)
         flat = [b.reshape(batch, -1, n_free + 3) for b in blocks]
@@ -168,6 +176,49 @@ class PoseFit:
         prior[:, np.arange(n_free), np.arange(n_free)] = W_PRIOR
         flat.append(prior)
         return np.concatenate(flat, axis=1)
+
+
+def point_jacobian(
+    joints: np.ndarray, omega: np.ndarray, owner: np.ndarray, joint_ids: np.ndarray
+) -> np.ndarray:
+    """d(joint centre)/dq (B, D, 3, F) of joints ``joint_ids`` (D,) for DOFs with world
+    axes ``omega`` (B, F, 3) turning about joints ``owner`` (F,): ``ω_k × (p - o_k)`` for
+    each DOF above the joint (a joint's own DOFs do not move its centre); ``joints``
+    (B, 24, 3) m."""
+    strict = _ABOVE[joint_ids][:, owner] & (owner[None] != joint_ids[:, None])
+    arm = joints[:, joint_ids][:, :, None] - joints[:, owner][:, None]  # (B, D, F, 3)
+    return np.swapaxes(np.cross(omega[:, None], arm), -1, -2) * strict[None, :, None]
+
+
+def direction_jacobian(
+    joints: np.ndarray, omega: np.ndarray, owner: np.ndarray, pairs: np.ndarray
+) -> np.ndarray:
+    """d(unit direction from joint a to joint b)/dq (B, D, 3, F) for ``pairs`` (D, 2),
+    with the DOFs of :func:`point_jacobian`."""
+    vec = joints[:, pairs[:, 1]] - joints[:, pairs[:, 0]]
+    length = np.linalg.norm(vec, axis=-1, keepdims=True)
+    unit = vec / length
+    delta = point_jacobian(joints, omega, owner, pairs[:, 1]) - point_jacobian(
+        joints, omega, owner, pairs[:, 0]
+    )
+    project = (np.eye(3) - unit[..., :, None] * unit[..., None, :]) / length[..., None]
+    return project @ delta
+
+
+def axis_jacobian(omega: np.ndarray, dofs: np.ndarray, free: np.ndarray) -> np.ndarray:
+    """d(unit world axis of each DOF in ``dofs``)/dq (B, H, 3, F) for the DOFs ``free``,
+    from every DOF's world axis ``omega`` (B, 46, 3). DOF ``m`` turns the axis of DOF
+    ``k`` (by ``ω_m × ω_k``) when it belongs to a joint above ``k``'s, or to the same joint
+    and comes after ``k`` (SkelReference.world_dof_axes)."""
+    joint_k, joint_m = DOF_JOINT[dofs][:, None], DOF_JOINT[free][None]
+    above = _ABOVE[joint_k, joint_m] & (joint_k != joint_m)
+    turns = above | ((joint_k == joint_m) & (free[None] > dofs[:, None]))  # (H, F)
+    raw = omega[:, dofs]  # (B, H, 3)
+    norm = np.linalg.norm(raw, axis=-1, keepdims=True)
+    unit = raw / norm
+    moved = np.swapaxes(np.cross(omega[:, None, free], raw[:, :, None]), -1, -2)  # (B,H,3,F)
+    project = (np.eye(3) - unit[..., :, None] * unit[..., None, :]) / norm[..., None]
+    return project @ (moved * turns[None, :, None])
 
 
 def dof_bounds(free: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -188,6 +239,36 @@ class PoseSolution:
     iterations: int
 
 
+def _frames_of(targets: Targets, frames: np.ndarray) -> Targets:
+    """The targets of ``frames`` only."""
+    return Targets(
+        targets.bones, targets.rotations[frames], targets.pairs, targets.directions[frames],
+        targets.root[frames], targets.base[frames], targets.free,
+    )  # fmt: skip
+
+
+def _solve(
+    reference: SkelReference,
+    betas: np.ndarray,
+    targets: Targets,
+    frames: np.ndarray,
+    x0: np.ndarray,
+    iterations: int,
+) -> tuple[np.ndarray, int]:
+    """Parameters ``[q_free, trans]`` of ``frames`` solved from ``x0`` (one row per frame),
+    :data:`WINDOW` frames at a time, and the most iterations a window used. Frames are
+    independent problems, so the windows only bound the memory and keep it in cache."""
+    lower, upper = dof_bounds(np.asarray(targets.free))
+    x, used = np.empty_like(x0), 0
+    for start in range(0, len(frames), WINDOW):
+        window = slice(start, start + WINDOW)
+        fit = PoseFit(reference, betas, _frames_of(targets, frames[window]))
+        solution = least_squares(fit.residual, x0[window], lower, upper,
+                                 iterations=iterations, jacobian=fit.jacobian)  # fmt: skip
+        x[window], used = solution.x, max(used, solution.iterations)
+    return x, used
+
+
 def fit_poses(
     reference: SkelReference,
     betas: np.ndarray,
@@ -197,32 +278,20 @@ def fit_poses(
     iterations: int = 25,
 ) -> PoseSolution:
     """Solve every frame (see module doc); ``initial`` (N, 46 + 3) is ``[q, trans]``."""
-    fit = PoseFit(reference, betas, targets)
-    free = fit.free
-    lower, upper = dof_bounds(free)
+    free = np.asarray(targets.free)
     x0 = np.concatenate([initial[:, free], initial[:, NUM_DOFS:]], axis=1)
     n = x0.shape[0]
+    frames = np.arange(n)
     coarse = np.arange(0, n, COARSE_STRIDE)
     if len(coarse) > 2 and n > 2 * COARSE_STRIDE:
-        sub = Targets(
-            targets.bones, targets.rotations[coarse], targets.pairs, targets.directions[coarse],
-            targets.root[coarse], targets.base[coarse], free,
-        )  # fmt: skip
-        sub_fit = PoseFit(reference, betas, sub)
-        solved = least_squares(
-            sub_fit.residual, x0[coarse], lower, upper, iterations=iterations,
-            jacobian=sub_fit.jacobian,
-        ).x  # fmt: skip
-        frames = np.arange(n)
+        solved = _solve(reference, betas, targets, coarse, x0[coarse], iterations)[0]
         x0 = np.stack([np.interp(frames, coarse, solved[:, c]) for c in range(x0.shape[1])], 1)
         x0[:, -3:] += initial[:, NUM_DOFS:] - np.stack(
             [np.interp(frames, coarse, initial[coarse, NUM_DOFS + c]) for c in range(3)], 1
         )
-    solution = least_squares(
-        fit.residual, x0, lower, upper, iterations=iterations, jacobian=fit.jacobian
-    )
-    rows = np.arange(n)
-    return PoseSolution(fit.poses(solution.x, rows), solution.x[:, -3:], solution.iterations)
+    x, used = _solve(reference, betas, targets, frames, x0, iterations)
+    poses = PoseFit(reference, betas, targets).poses(x, frames)
+    return PoseSolution(poses, x[:, -3:], used)
 
 
 def clipped_dofs(poses: np.ndarray, free: np.ndarray, tolerance: float = 1e-6) -> dict[str, int]:

@@ -24,13 +24,26 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from skel2mjcf.convert.fit import PoseSolution, Targets, fit_poses
+from skel2mjcf.convert.fit import (
+    PoseSolution,
+    Targets,
+    axis_jacobian,
+    direction_jacobian,
+    fit_poses,
+)
 from skel2mjcf.convert.frames import rotations_to_skel, to_skel
 from skel2mjcf.convert.opensim_model import BodyPoses, OpenSimModel
 from skel2mjcf.convert.rhythm import scapula_angles
-from skel2mjcf.convert.solver import least_squares
+from skel2mjcf.convert.solver import RowMemo, least_squares
 from skel2mjcf.skel.forward import SkelReference, pelvis_angles
-from skel2mjcf.skel.skeleton import DOF_NAMES, DOF_RANGES, JOINT_NAMES, LEG_DOFS, NUM_DOFS
+from skel2mjcf.skel.skeleton import (
+    DOF_JOINT,
+    DOF_NAMES,
+    DOF_RANGES,
+    JOINT_NAMES,
+    LEG_DOFS,
+    NUM_DOFS,
+)
 
 SIDES = ("r", "l")
 
@@ -141,9 +154,62 @@ class Mapping:
         return np.array(sorted(free))
 
 
-def _skel_axes(reference: SkelReference, betas: np.ndarray, poses: np.ndarray, dofs: list[int]):
-    axes = reference.world_dof_axes(betas, poses)[:, dofs]
-    return axes / np.linalg.norm(axes, axis=-1, keepdims=True)
+class CalibrationFit:
+    """Residuals and analytic Jacobian of the calibration (see the module doc): SKEL's
+    long-bone directions against ``directions`` (D, 3) for joint ``pairs`` (D, 2), the
+    world axes of ``hinge_dofs`` (H,) against ``hinge_axes`` (H, 3) up to sign (unit
+    vectors, SKEL world), and a weak pull of the ``free`` DOFs to 0. The other DOFs stay
+    at ``base`` (1, 46) rad; no translation. ``problems``: how many starts are solved."""
+
+    def __init__(
+        self,
+        reference: SkelReference,
+        betas: np.ndarray,
+        base: np.ndarray,
+        free: np.ndarray,
+        pairs: np.ndarray,
+        directions: np.ndarray,
+        hinge_dofs: list[int],
+        hinge_axes: np.ndarray,
+        problems: int,
+    ) -> None:
+        self.reference, self.betas = reference, np.asarray(betas)[None]
+        self.base, self.free = base, np.asarray(free)
+        self.pairs, self.directions = pairs, directions
+        self.hinge_dofs, self.hinge_axes = np.asarray(hinge_dofs, dtype=int), hinge_axes
+        self._kinematics = RowMemo(problems, len(self.free), self._compute)
+
+    def _compute(self, x: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Joint centres (B, 24, 3) and every DOF's world axis (B, 46, 3) at ``x``."""
+        q = np.repeat(self.base, len(x), axis=0)
+        q[:, self.free] = x
+        out = self.reference.forward(q, self.betas, skin=False, skeleton_mesh=False)
+        return out.joints, self.reference.world_dof_axes(self.betas, q, out.joint_transforms)
+
+    def residual(self, x: np.ndarray, rows: np.ndarray) -> np.ndarray:
+        joints, omega = self._kinematics(x, rows)
+        vec = joints[:, self.pairs[:, 1]] - joints[:, self.pairs[:, 0]]
+        vec /= np.linalg.norm(vec, axis=-1, keepdims=True)
+        parts = [(vec - self.directions).reshape(len(x), -1)]
+        if len(self.hinge_dofs):
+            axes = omega[:, self.hinge_dofs]
+            axes /= np.linalg.norm(axes, axis=-1, keepdims=True)
+            sign = np.sign(np.sum(axes * self.hinge_axes, axis=-1, keepdims=True))
+            parts.append((axes - sign * self.hinge_axes).reshape(len(x), -1))
+        parts.append(_CALIBRATION_PRIOR * x)
+        return np.concatenate(parts, axis=1)
+
+    def jacobian(self, x: np.ndarray, rows: np.ndarray) -> np.ndarray:
+        """(B, M, F): the residual's derivative (the axes' signs held)."""
+        joints, omega = self._kinematics(x, rows)
+        n_free = len(self.free)
+        blocks = [direction_jacobian(joints, omega[:, self.free], DOF_JOINT[self.free],
+                                     self.pairs)]  # fmt: skip
+        if len(self.hinge_dofs):
+            blocks.append(axis_jacobian(omega, self.hinge_dofs, self.free))
+        flat = [b.reshape(len(x), -1, n_free) for b in blocks]
+        flat.append(np.broadcast_to(_CALIBRATION_PRIOR * np.eye(n_free), (len(x),) + (n_free,) * 2))
+        return np.concatenate(flat, axis=1)
 
 
 def _humeral_elevation(poses: BodyPoses, mapping: Mapping) -> dict[str, np.ndarray]:
@@ -206,22 +272,6 @@ def calibrate(
     base = _rest_pose(reference, {s: np.zeros(1) for s in SIDES})
     free = np.array(list(LEG_DOFS["r"] + LEG_DOFS["l"]) + list(ARM_DOFS["r"]) + list(ARM_DOFS["l"]))
     labels += [_part(DOF_NAMES[k]) for k in free]
-    betas_row = np.asarray(betas)[None]
-
-    def residual(x: np.ndarray, rows: np.ndarray) -> np.ndarray:
-        q = np.repeat(base, len(x), axis=0)
-        q[:, free] = x
-        joints = reference.forward(q, betas_row, skin=False, skeleton_mesh=False).joints
-        vec = joints[:, pairs_arr[:, 1]] - joints[:, pairs_arr[:, 0]]
-        vec /= np.linalg.norm(vec, axis=-1, keepdims=True)
-        parts = [(vec - targets).reshape(len(x), -1)]
-        if hinge_dofs:
-            axes = _skel_axes(reference, betas_row, q, hinge_dofs)
-            sign = np.sign(np.sum(axes * hinge_axes_arr, axis=-1, keepdims=True))
-            parts.append((axes - sign * hinge_axes_arr).reshape(len(x), -1))
-        parts.append(_CALIBRATION_PRIOR * x)
-        return np.concatenate(parts, axis=1)
-
     lower, upper = DOF_RANGES[free, 0], DOF_RANGES[free, 1]
     # Several starts for the shoulders (the arm can reach "down" through different
     # branches); each part of the body keeps its best start (the parts do not interact).
@@ -231,8 +281,12 @@ def calibrate(
         z_col = list(free).index(DOF_NAMES.index(f"shoulder_{side}_z"))
         starts[:, [x_col, z_col]] = _SHOULDER_STARTS
     starts = np.clip(starts, lower, upper)
-    solved = least_squares(residual, starts, lower, upper, iterations=60).x
-    squared = residual(solved, np.arange(len(solved))) ** 2
+    fit = CalibrationFit(reference, betas, base, free, pairs_arr, targets, hinge_dofs,
+                         hinge_axes_arr, len(starts))  # fmt: skip
+    solved = least_squares(
+        fit.residual, starts, lower, upper, iterations=60, jacobian=fit.jacobian
+    ).x
+    squared = fit.residual(solved, np.arange(len(solved))) ** 2
     labels_arr = np.array(labels)
     best = solved[0].copy()
     for part in ("leg", "r", "l"):
@@ -241,7 +295,7 @@ def calibrate(
         best[columns] = solved[row, columns]
     q_n = base[0].copy()
     q_n[free] = best
-    oriented = reference.forward(q_n[None], betas_row, skin=False, skeleton_mesh=False).joints_ori
+    oriented = reference.forward(q_n[None], fit.betas, skin=False, skeleton_mesh=False).joints_ori
     offsets = {
         joint: rotations_to_skel(neutral.rotations[0, index]).T @ oriented[0, J[joint]]
         for joint, index in body_index.items()

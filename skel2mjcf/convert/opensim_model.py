@@ -23,6 +23,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from skel2mjcf.convert.fit import vee_skew
 from skel2mjcf.motion.clip import MotionFileError
@@ -31,9 +32,11 @@ from skel2mjcf.motion.clip import MotionFileError
 _AXIS_STEP = 1e-4
 
 
-def _matrix(rotation) -> np.ndarray:
-    """A SimTK rotation as a (3, 3) numpy array."""
-    return np.array([[rotation.get(i, j) for j in range(3)] for i in range(3)])
+def _quaternion_matrices(quat: np.ndarray) -> np.ndarray:
+    """Rotation matrices (..., 3, 3) of unit quaternions (..., 4), scalar first (SimTK's
+    order)."""
+    flat = Rotation.from_quat(quat.reshape(-1, 4), scalar_first=True).as_matrix()
+    return flat.reshape(quat.shape[:-1] + (3, 3))
 
 
 @dataclass(frozen=True)
@@ -164,34 +167,40 @@ class OpenSimModel:
             coord.setValue(self._state, values.get(coord.getName(), 0.0), False)
         self._model.realizePosition(self._state)
 
-    def _read(self, names: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        rot = np.empty((len(names), 3, 3))
+    def _read(self, names: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray]:
+        """Orientations as unit quaternions (B, 4), scalar first, and origins (B, 3) of the
+        bodies ``names`` in ground, at the posed state: the fewest calls into OpenSim."""
+        quat = np.empty((len(names), 4))
         origin = np.empty((len(names), 3))
-        centre = np.empty((len(names), 3))
         for k, name in enumerate(names):
             transform = self._bodies[name].getTransformInGround(self._state)
-            rot[k] = _matrix(transform.R())
+            rotation = transform.R().convertRotationToQuaternion()
+            quat[k] = [rotation.get(i) for i in range(4)]
             origin[k] = transform.p().to_numpy()
-            joint = self._joint_of.get(name)
-            centre[k] = (
-                joint.getChildFrame().getPositionInGround(self._state).to_numpy()
-                if joint is not None
-                else origin[k]
-            )
-        return rot, origin, centre
+        return quat, origin
+
+    def _centre_offset(self, body: str) -> np.ndarray:
+        """Where the joint centre of ``body`` sits in its frame (3,) m (0: no joint)."""
+        joint = self._joint_of.get(body)
+        if joint is None:
+            return np.zeros(3)
+        return joint.getChildFrame().findTransformInBaseFrame().p().to_numpy()
 
     def body_poses(self, names: tuple[str, ...], values: dict[str, np.ndarray]) -> BodyPoses:
         """Poses of bodies ``names`` for coordinate ``values`` (name → (N,) rad or m); the
         others at their defaults, coupled ones from their couplers (see module doc)."""
         n = len(next(iter(values.values())))
-        rot = np.empty((n, len(names), 3, 3))
+        quat = np.empty((n, len(names), 4))
         origin = np.empty((n, len(names), 3))
-        centre = np.empty((n, len(names), 3))
         base = dict(self.defaults)
         for frame in range(n):
             base.update({name: float(column[frame]) for name, column in values.items()})
             self._set(base)
-            rot[frame], origin[frame], centre[frame] = self._read(names)
+            quat[frame], origin[frame] = self._read(names)
+        rot = _quaternion_matrices(quat)
+        # a joint's child frame is fixed on its body: its centre is found in numpy
+        offsets = np.stack([self._centre_offset(name) for name in names])
+        centre = origin + (rot @ offsets[:, :, None])[..., 0]
         return BodyPoses(tuple(names), rot, origin, centre)
 
     def default_pose(self, names: tuple[str, ...]) -> BodyPoses:
@@ -218,9 +227,9 @@ class OpenSimModel:
             return None
         zero = {c: 0.0 for c in self.defaults}
         self._set(zero)
-        before = self._read((body,))[0][0]
+        before = _quaternion_matrices(self._read((body,))[0])[0]
         self._set({**zero, moving[0]: _AXIS_STEP})
-        after = self._read((body,))[0][0]
+        after = _quaternion_matrices(self._read((body,))[0])[0]
         delta = after @ before.T
         axis = 2.0 * vee_skew(delta)
         norm = np.linalg.norm(axis)
