@@ -201,3 +201,40 @@ def _spline(clip: MotionClip, dt: float) -> tuple[np.ndarray, np.ndarray]:
 
     fine = spline_clip(clip, dt)
     return fine.poses, fine.trans
+
+
+def test_track_draws_clips_and_caches_one_walker_per_body() -> None:
+    """Several clips: episodes take them in turn, each on its own body's walker (clips of
+    one β share one), starting on a random frame; the observation specs stay the same."""
+    from skel2mjcf.dm_control import WalkerCache
+
+    swing = swing_clip(n=30)
+    clips = [swing, swing.replace(source="again"), swing.replace(betas=np.eye(10)[0])]
+    cache = WalkerCache(skin=False, bones=False)
+    env = make_environment("track", cache, clips=clips, clip_order="in_order", random_state=0)
+    assert len(cache) == 2 and env.task.swaps_walkers
+    specs = env.observation_spec()
+    seen, starts = [], set()
+    for _ in range(4):
+        env.reset()
+        task = env.task
+        seen.append(task.clip_index)
+        starts.add(task.frame)
+        assert task.walker is cache(task.clip)
+        assert task.body_distance(env.physics) < 1e-9  # the clip's own walker and reference
+        assert env.observation_spec().keys() == specs.keys()
+        assert env.step(np.zeros(43)).observation["walker/joints_pos"].shape == (43,)
+    assert seen == [0, 1, 2, 0] and len(starts) > 1
+    assert cache(clips[0]) is cache(clips[1]) is not cache(clips[2])
+
+
+def test_track_clips_from_a_folder(tmp_path, model) -> None:
+    from skel2mjcf.motion import write_motion
+
+    for name in ("a", "b"):
+        write_motion(swing_clip(n=30), tmp_path / f"{name}.npz")
+    env = make_environment("track", SkelWalker(built=model), clips=tmp_path, random_state=1)
+    assert [c.source for c in env.task.clips] == [str(tmp_path / n) for n in ("a.npz", "b.npz")]
+    assert not env.task.swaps_walkers
+    with pytest.raises(ValueError, match=r"clip=\.\.\.\) or clips"):
+        make_environment("track", SkelWalker(built=model))

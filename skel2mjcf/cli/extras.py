@@ -16,6 +16,7 @@ EXTRAS: dict[str, tuple[str, tuple[str, ...], str]] = {
     "opensim": ("opensim", ("opensim",), "OpenSim models"),
     "compare": ("compare", ("body_models",), "the cross-check against body-models"),
     "cluster": ("cluster", ("ray",), "--executor ray"),
+    "dataset": ("dataset", ("h5py",), "expert datasets"),
 }
 
 

@@ -24,6 +24,10 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
         "skel2mjcf.cli.convert",
         "fit an OpenSim motion (.mot/.sto + .osim) to SKEL and write a SKEL clip",
     ),
+    "dataset": (
+        "skel2mjcf.cli.dataset",
+        "expert rollouts of motion clips in dm_control's Track task, as one HDF5 file",
+    ),
     "export": (
         "skel2mjcf.cli.export",
         "one mesh file per frame of a motion: SKEL's skin posed through MuJoCo",

@@ -231,20 +231,27 @@ def riccati_step(
     state_weights: np.ndarray,
     control_weight: float,
     value: tuple[np.ndarray, np.ndarray],
+    gradients: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray]]:
     """One backward step of the affine LQR: from the cost-to-go ``½δxᵀPδx + pᵀδx`` of the
     next step (``value`` = (P, p)) to the gains ``K`` (nu, 2nv), ``k`` (nu,) of this step
-    and this step's cost-to-go (Q = diag(``state_weights``), R = ``control_weight``·I)."""
+    and this step's cost-to-go (Q = diag(``state_weights``), R = ``control_weight``·I).
+    ``gradients``: the stage cost's linear terms in δx (2nv,) and δu (nu,), for a cost
+    measured from a target other than the nominal (an iLQR step); None: zero."""
+    state_gradient, control_gradient = gradients if gradients is not None else (0.0, 0.0)
     p_matrix, p_vector = value
     pb = p_matrix @ b
     control_hessian = b.T @ pb + control_weight * np.eye(b.shape[1])
     cross = pb.T @ a
     ahead = p_matrix @ defect + p_vector
-    solved = np.linalg.solve(control_hessian, np.column_stack([cross, b.T @ ahead]))
+    solved = np.linalg.solve(
+        control_hessian, np.column_stack([cross, b.T @ ahead + control_gradient])
+    )
     gain, feedforward = -solved[:, :-1], -solved[:, -1]
     p_next = a.T @ p_matrix @ a + cross.T @ gain
     p_next[np.diag_indices_from(p_next)] += state_weights
-    return gain, feedforward, (0.5 * (p_next + p_next.T), a.T @ ahead + cross.T @ feedforward)
+    p_vector = a.T @ ahead + cross.T @ feedforward + state_gradient
+    return gain, feedforward, (0.5 * (p_next + p_next.T), p_vector)
 
 
 def linearization_grid(steps: int, stride: int) -> np.ndarray:
