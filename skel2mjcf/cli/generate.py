@@ -157,7 +157,7 @@ def _subjects(args: argparse.Namespace) -> tuple[list[str], list[str], np.ndarra
     return names, genders, betas
 
 
-def _check_muscles(args: argparse.Namespace) -> str | None:
+def check_muscles(args: argparse.Namespace) -> str | None:
     """The absolute path of ``--muscles`` once its model is known to lend muscles, or None;
     raises :class:`InputError` (a missing ``opensim`` package, a bad file)."""
     if not args.muscles:
@@ -209,7 +209,7 @@ def prepare_jobs(args: argparse.Namespace) -> tuple[list[Job], SkelModel]:
             " ..." if len(existing) > 3 else ""
         )
         raise InputError(f"{shown} already exist(s); use --force to replace or --resume")
-    muscles = _check_muscles(args)
+    muscles = check_muscles(args)
     options = {
         "root": args.root,
         "collision": args.collision,

@@ -20,6 +20,10 @@ from skel2mjcf.version import __version__
 
 #: Subcommand name -> (module, one-line help).
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
+    "activations": (
+        "skel2mjcf.cli.activations",
+        "muscle activations (static optimisation) reproducing a track run's joint torques",
+    ),
     "convert": (
         "skel2mjcf.cli.convert",
         "fit an OpenSim motion (.mot/.sto + .osim) to SKEL and write a SKEL clip",

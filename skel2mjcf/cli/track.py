@@ -301,14 +301,17 @@ def run_job(job: Job) -> dict:
 
 
 def _write_results(folder: Path, job: Job, built, result, report: dict) -> None:
-    """Write a run's results into ``folder``: ground forces, simulated motion, report."""
+    """Write a run's results into ``folder``: ground forces, simulated motion (with the
+    motor torques of each step as applied, N·m, and the motors' names), report."""
     from skel2mjcf.tracking.metrics import write_grf_csv
 
     write_grf_csv(result, folder / "grf.csv")
     poses, trans = built.mapping.skel_from_qpos(result.qpos)
     simulated = MotionClip(poses, trans, np.array(report["betas"]), 1.0 / result.dt,
                            report["gender"], f"simulated tracking of {job.clip_path}")  # fmt: skip
-    write_skel_motion(simulated, folder / "simulated.npz")
+    torques = {"motor_torques": np.clip(result.torque, *result.torque_limits.T),
+               "motor_names": np.array(result.actuator_names)}  # fmt: skip
+    write_skel_motion(simulated, folder / "simulated.npz", torques)
     _write_report(folder, report)
 
 

@@ -10,6 +10,9 @@ Either way the walker needs three things, collected in :class:`BodySource`:
 - the pose mapping (SKEL ``poses, trans`` <-> kinematic ``qpos``). A model folder does not
   store it: it is rebuilt from the β, gender and physics preset kept in ``model.json``,
   kinematics only, and checked against the folder's body positions.
+
+A body built from β can carry the muscles of an OpenSim model (``muscles=``,
+:func:`skel2mjcf.muscles.add_muscles`); :attr:`BodySource.muscles` names them.
 """
 
 from __future__ import annotations
@@ -47,7 +50,8 @@ class BodySource:
     ``xml`` / ``xml_path``: the MJCF text, or the path of the body file (exactly one is
     set). ``kinematic_model``: the compiled plain-MuJoCo model (free root). ``betas`` (10,),
     ``gender``, ``physics`` (the preset, 'exact' or 'fast'). ``mapping_factory`` builds the
-    pose mapping on first use.
+    pose mapping on first use. ``muscles``: the names of its muscle actuators (none for a
+    torque-driven body).
     """
 
     kinematic_model: mujoco.MjModel
@@ -57,6 +61,7 @@ class BodySource:
     mapping_factory: object = field(repr=False)
     xml: str | None = None
     xml_path: Path | None = None
+    muscles: tuple[str, ...] = ()
 
     def mjcf_root(self) -> mjcf.RootElement:
         """A fresh ``dm_control.mjcf`` tree of the body."""
@@ -80,11 +85,13 @@ def _check_free_root(model: mujoco.MjModel, where: str) -> None:
 
 def source_from_built(built: BuiltModel) -> BodySource:
     """The body of a :class:`~skel2mjcf.mjcf.BuiltModel` (must have ``root='free'``)."""
+    from skel2mjcf.muscles.static_optimization import muscle_names
+
     model = built.compile()
     _check_free_root(model, "built model")
     return BodySource(model, np.asarray(built.betas), built.gender,
                       built.options.get("physics", "exact"), lambda: built.mapping,
-                      xml=built.xml)  # fmt: skip
+                      xml=built.xml, muscles=muscle_names(model))  # fmt: skip
 
 
 def source_from_options(
@@ -92,11 +99,15 @@ def source_from_options(
     gender: str,
     model_dir: str | os.PathLike | None,
     build_options: dict,
+    muscles: str | os.PathLike | None = None,
+    muscle_set: str = "legs",
 ) -> BodySource:
     """Build the body for ``betas`` (zeros if None) and ``gender`` with ``build_from_model()``.
 
     ``model_dir``: folder (or file) of the SKEL model files, else ``load_model``'s default
-    (``SKEL2MJCF_MODEL_DIR``, then the synthetic stand-in).
+    (``SKEL2MJCF_MODEL_DIR``, then the synthetic stand-in). ``muscles``: an OpenSim model
+    whose ``muscle_set`` muscles the body gets (:func:`skel2mjcf.muscles.add_muscles`; the
+    hinges they cross lose their motors).
     """
     root = build_options.setdefault("root", "free")
     if root != "free":
@@ -104,6 +115,10 @@ def source_from_options(
                          "free joint when the walker is attached to an arena)")  # fmt: skip
     betas = np.zeros(10) if betas is None else betas
     built = build_from_model(betas, load_model(model_dir, gender), **build_options)
+    if muscles is not None:
+        from skel2mjcf.muscles import add_muscles
+
+        add_muscles(built, muscles, muscle_set)
     return source_from_built(built)
 
 

@@ -33,6 +33,16 @@ anchors approximate the spine and scapula translations, to a few centimetres:
 :func:`skel2mjcf.checks.match_report.pose_error`) and frictionless contacts except under
 the feet and hands; it takes about twice the physics steps per second, and 1.5x the
 environment steps of dm_control tasks (``benchmarks/sim_speed.py``).
+
+Muscles (``muscles="MODEL.osim"``, ``muscle_set="legs"|"all"``): the body built from β
+gets the OpenSim model's muscles (:func:`skel2mjcf.muscles.add_muscles`: spatial tendons
+with MuJoCo ``<muscle>`` actuators; the hinges they cross lose their motors). The action
+is then one value per actuator, in the model's actuator order: first the reserve motors
+of the DOFs no muscle crosses (arms, trunk, head; torque motors as ``actuators=`` builds
+them, in their ctrl ranges), then one *excitation* in [0, 1] per muscle
+(:attr:`SkelWalker.muscle_actuators`), which drives the muscle's activation through its
+activation and deactivation time constants; the muscle pulls with
+``force · FL · FV · activation`` plus its passive force.
 """
 
 from __future__ import annotations
@@ -114,7 +124,8 @@ class SkelWalker(legacy_base.Walker):
     the MJCF model name (the namespace of every element after attaching). ``initializer``:
     dm_control walker initializer(s), default the upright pose. ``hinge_armature``
     (kg·m²) and ``hinge_damping`` (N·m·s/rad) override those of the SKEL DOF hinges
-    (default: the generated model's own).
+    (default: the generated model's own). ``muscles`` (an ``.osim`` path) and
+    ``muscle_set``: a muscle-driven body built from ``betas`` (see the module docstring).
     """
 
     def _build(
@@ -129,11 +140,16 @@ class SkelWalker(legacy_base.Walker):
         hinge_armature: float | None = None,
         hinge_damping: float | None = None,
         physics: str | None = None,
+        muscles: str | os.PathLike | None = None,
+        muscle_set: str = "legs",
         **build_options: object,
     ) -> None:
         given = [x is not None for x in (betas, model_folder, built)]
         if sum(given) > 1:
             raise ValueError("give at most one of betas, model_folder and built")
+        if muscles is not None and (built is not None or model_folder is not None):
+            raise ValueError("muscles= builds the body from betas; a built model or a model "
+                             "folder has its own actuators")  # fmt: skip
         if built is not None:
             source = source_from_built(built)
         elif model_folder is not None:
@@ -143,7 +159,7 @@ class SkelWalker(legacy_base.Walker):
             source = source_from_folder(model_folder, model_dir)
         else:
             options = {**build_options, "physics": physics or "exact"}
-            source = source_from_options(betas, gender, model_dir, options)
+            source = source_from_options(betas, gender, model_dir, options, muscles, muscle_set)
         if physics is not None and physics != source.physics:
             raise ValueError(f"physics={physics!r}, but the given body is {source.physics!r}")
         self._source: BodySource = source
@@ -319,6 +335,12 @@ class SkelWalker(legacy_base.Walker):
     @composer.cached_property
     def actuators(self) -> tuple:
         return tuple(self._mjcf_root.find_all("actuator"))
+
+    @composer.cached_property
+    def muscle_actuators(self) -> tuple:
+        """The muscle actuators (excitation 0..1 each), in actuator order; () without
+        muscles."""
+        return tuple(a for a in self.actuators if a.name in self._source.muscles)
 
     @composer.cached_property
     def root_body(self):

@@ -174,3 +174,5 @@ def _add_muscle_actuator(spec: mujoco.MjSpec, params: MuscleParameters) -> None:
         force=params.force, vmax=params.vmax,
     )  # fmt: skip
     act.lengthrange = list(params.lengthrange)
+    act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE  # an excitation, as MJCF's <muscle>
+    act.ctrlrange = [0.0, 1.0]
