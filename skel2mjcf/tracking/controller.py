@@ -143,16 +143,18 @@ class Command:
 
 
 def floor_contacts(
-    model: mujoco.MjModel, data: mujoco.MjData, floor: int
+    model: mujoco.MjModel, data: mujoco.MjData, floor: int | np.ndarray
 ) -> list[tuple[int, np.ndarray, np.ndarray, np.ndarray, float, float]]:
-    """Floor contacts in ``data``: (body, point (3,), upward normal (3,), tangents (2, 3),
-    friction coefficient, distance (m, < 0: penetrating)), world frame."""
+    """Contacts in ``data`` with the ``floor`` geom (or any of several support geoms: the
+    floor and the props, :func:`~.supports.support_geoms`): (body, point (3,), normal (3,)
+    out of the support, tangents (2, 3), friction coefficient, distance (m, < 0:
+    penetrating)), world frame."""
     contacts = data.contact
     geoms = contacts.geom
-    index = np.flatnonzero((geoms == floor).any(axis=1))
+    index = np.flatnonzero(np.isin(geoms, floor).any(axis=1))
     if index.size == 0:
         return []
-    foot_is_second = geoms[index, 0] == floor
+    foot_is_second = np.isin(geoms[index, 0], floor)
     other = np.where(foot_is_second, geoms[index, 1], geoms[index, 0])
     frames = contacts.frame[index].reshape(-1, 3, 3)
     normals = np.where(foot_is_second[:, None], frames[:, 0], -frames[:, 0])
@@ -191,7 +193,7 @@ class TrackingController:
         model: mujoco.MjModel,
         layout: ModelLayout,
         reference: ReferenceMotion,
-        floor: int,
+        floor: int | np.ndarray,
         gains: Gains | None = None,
         residual: bool = True,
     ) -> None:
@@ -266,9 +268,10 @@ class TrackingController:
         """The floor contacts the plan may lean on: those of bodies that the clip has on
         the floor too (clearance below :data:`PLANTED_HEIGHT` before the reference's lift
         out of the floor, which raises the whole body by the deepest foot's geoms and so
-        leaves the other foot hovering a few mm in double support); a foot the clip lifts
-        or swings gets no planned load."""
-        clearance = self.reference.clearance[step] - self.reference.lift[step]
+        leaves the other foot hovering a few mm in double support; a body lowered onto its
+        standing feet is not raised back for this); a foot the clip lifts or swings gets no
+        planned load."""
+        clearance = self.reference.clearance[step] - max(self.reference.lift[step], 0.0)
         return [c for c in floor_contacts(self.model, data, self.floor)
                 if clearance[c[0]] < PLANTED_HEIGHT]  # fmt: skip
 

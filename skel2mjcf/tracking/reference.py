@@ -17,6 +17,13 @@ puts it on the floor instead (:func:`toes_on_floor`; the toe joint centre, which
 tracking error measures, does not move), and then the whole body is lifted, frame by
 frame, by how deep its lowest colliding geom would still be below ``z = 0`` (smoothed over
 ``LIFT_SMOOTHING`` s so that it adds no jerk). ``body_pos`` stays the clip's own.
+
+A body that stands or sits still gets its supports too: the feet of a body standing on
+both are turned flat onto the floor first (:func:`~.stance.level_feet`), a standing body
+that then hovers is lowered onto its feet, a seated one onto its seat, whose feet are then
+put on the floor by the legs rather than the body lifted off the seat by them
+(:func:`floor_lift`). Heights are measured from the surface under each geom, the floor or
+a prop's top (:mod:`.supports`).
 """
 
 from __future__ import annotations
@@ -34,17 +41,26 @@ from skel2mjcf.motion.clip import MotionClip
 from skel2mjcf.motion.resample import unwrap_pelvis
 from skel2mjcf.skel.skeleton import DOF_NAMES, DOF_RANGES, JOINT_NAMES
 from skel2mjcf.tracking.balance import (
+    FOOT,
     IK_DAMPING,
     IK_LEG_DOFS,
     LATERAL_AXIS,
     OFFSET_IK_DAMPING,
+    SIDES,
     centre_of_mass,
     keep_feet,
     lateral_shift,
     support_centres,
     zero_moment_point,
 )
-from skel2mjcf.tracking.stance import PLANTED_HEIGHT, planted_stance
+from skel2mjcf.tracking.stance import (
+    PLANTED_HEIGHT,
+    STANCE_HEIGHT,
+    level_feet,
+    planted_stance,
+    standing_still,
+)
+from skel2mjcf.tracking.supports import support_heights
 
 MIN_FRAMES = 4
 #: SKEL DOF ids of the legs' hinges the balance shift re-solves.
@@ -56,6 +72,8 @@ TOE_GRID = 37
 TOE_BISECTIONS = 12
 #: Time scale (s) of the lift that keeps the followed reference's geoms out of the floor.
 LIFT_SMOOTHING = 0.03
+#: The bodies a seated body rests on.
+SEATED_BODIES = ("pelvis", "femur_r", "femur_l")
 
 
 @dataclass(frozen=True)
@@ -133,7 +151,9 @@ def geoms_lowest_z(
 def body_frames(model: mujoco.MjModel, qpos: np.ndarray) -> tuple[np.ndarray, ...]:
     """For each ``qpos`` row: world position (T, nbody, 3) and orientation (T, nbody, 3, 3)
     of every body frame, and each body's clearance (T, nbody): the height of its lowest
-    colliding geom point above ``z = 0`` (inf for a body without colliding geoms)."""
+    colliding geom point above the surface under it, the floor's ``z = 0`` or a prop's top
+    (:func:`~.supports.support_heights`, from the geom's centre; inf for a body without
+    colliding geoms)."""
     data = mujoco.MjData(model)
     n = len(qpos)
     pos = np.empty((n, model.nbody, 3))
@@ -152,6 +172,7 @@ def body_frames(model: mujoco.MjModel, qpos: np.ndarray) -> tuple[np.ndarray, ..
         geom_mat[i] = data.geom_xmat[colliding].reshape(-1, 3, 3)
     clearance = np.full((n, model.nbody), np.inf)
     lowest = geoms_lowest_z(model, colliding, geom_pos, geom_mat)
+    lowest -= support_heights(model, np.concatenate([geom_pos[..., :2], lowest[..., None]], -1))
     for k, g in enumerate(colliding):
         body = model.geom_bodyid[g]
         clearance[:, body] = np.minimum(clearance[:, body], lowest[:, k])
@@ -181,12 +202,34 @@ def smooth_envelope(values: np.ndarray, width: float) -> np.ndarray:
     return gaussian_filter1d(widened, width, mode="nearest")
 
 
-def floor_lift(model: mujoco.MjModel, qpos: np.ndarray, dt: float) -> np.ndarray:
-    """Upward shift (T,) m that keeps the colliding geoms of each ``qpos`` row above
-    ``z = 0``: the smooth envelope (:func:`smooth_envelope`, :data:`LIFT_SMOOTHING` s) of
-    the penetration depth."""
-    depth = np.maximum(0.0, -body_frames(model, qpos)[2].min(axis=1))
-    return smooth_envelope(depth, LIFT_SMOOTHING / dt)
+def floor_lift(
+    model: mujoco.MjModel, qpos: np.ndarray, dt: float, lower_standing: bool = False
+) -> np.ndarray:
+    """Upward shift (T,) m that keeps the colliding geoms of each ``qpos`` row above the
+    surface under them (the floor, a prop): the smooth envelope (:func:`smooth_envelope`,
+    :data:`LIFT_SMOOTHING` s) of the penetration depth. With ``lower_standing``, a body
+    that stands or sits is put on its support instead of hovering over it (a negative
+    shift, smoothed by a Gaussian of the same width; up to :data:`~.stance.STANCE_HEIGHT`):
+    a body standing on both feet (:func:`~.stance.standing_still`) by its lowest point (its
+    feet would otherwise carry no load, and a straight stance knee cannot lower them), a
+    seated one (one of :data:`SEATED_BODIES` within that height of its support) by those
+    bodies, and a seated body is lifted only by what its other bodies than the feet need:
+    the feet it leaves in the floor are put on it by :func:`~.stance.planted_stance`, the
+    knees bent."""
+    frame_pos, _, clearance = body_frames(model, qpos)
+    lowest = clearance.min(axis=1)
+    hover = np.zeros(len(qpos))
+    if lower_standing:
+        feet = [[model.body(f"{b}_{side}").id for b in FOOT] for side in SIDES]
+        seat = clearance[:, [model.body(b).id for b in SEATED_BODIES]].min(axis=1)
+        seated = seat < STANCE_HEIGHT
+        rest = np.delete(clearance, np.ravel(feet), axis=1).min(axis=1)
+        standing = standing_still(clearance, frame_pos, feet, dt) & ~seated
+        hover = np.where(standing, lowest, np.where(seated, seat, 0.0))
+        lowest = np.where(seated, rest, lowest)
+    width = LIFT_SMOOTHING / dt
+    lift = smooth_envelope(np.maximum(0.0, -lowest), width)
+    return lift - gaussian_filter1d(np.clip(hover, 0.0, STANCE_HEIGHT), width, mode="nearest")
 
 
 def toes_on_floor(clip: MotionClip, built, model: mujoco.MjModel) -> MotionClip:
@@ -289,7 +332,10 @@ def followed_path(
         trans = gaussian_filter1d(trans, root_smoothing / dt, axis=0, mode="nearest")
     lift = np.zeros(len(trans))
     if out_of_floor:
-        lift = floor_lift(model, built.mapping.qpos_from_skel(toes.poses, trans), dt)
+        standing = built.mapping.qpos_from_skel(toes.poses, trans)
+        standing = level_feet(model, built.mapping, standing, body_frames(model, standing), dt)
+        toes = with_leg_poses(toes, built.mapping, standing)
+        lift = floor_lift(model, built.mapping.qpos_from_skel(toes.poses, trans), dt, True)
     trans[:, 1] += lift  # SKEL y is up
     shift = np.zeros(len(trans))
     planted = built.mapping.qpos_from_skel(toes.poses, trans)

@@ -31,6 +31,18 @@ read 1.1). :func:`planted_stance` therefore also holds a standing foot where it 
 slide of the corner it stands on (:func:`slide`, :func:`sole_velocity`) is taken off the
 foot's position for the inverse kinematics, and given back over :data:`RELEASE_TIME`
 after the stance.
+
+A foot standing flat need not have its collision box flat. The box is fitted to the rest
+pose's sole, and a clip can stand on a foot turned off that pose: OpenCap subject 4's
+quiet standing, converted, has each calcaneus rolled 16° sideways (subtalar angle -21°)
+and pitched 6° toes up, so the box rests on one corner of its heel, the toes box 25 mm up
+and the centre of mass 10 cm ahead of the only contact, which no ankle torque can hold.
+:func:`level_feet` therefore levels the feet of a body standing on both
+(:func:`standing_still`: both low and still for :data:`STANDING_TIME` or longer, which a
+walk's double support is not), before the reference is lifted out of the floor: it turns
+the ankle and subtalar joints until the box's face nearest the floor lies flat
+(:func:`level_normals`; a pitch beyond :data:`LEVEL_PITCH`, a heel strike's or a
+push-off's, is blended out, and so is a roll beyond :data:`LEVEL_ROLL`).
 """
 
 from __future__ import annotations
@@ -39,7 +51,8 @@ import mujoco
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
-from skel2mjcf.tracking.balance import FOOT, IK_ITERATIONS, SIDES, LegSolver
+from skel2mjcf.motion.contact import true_runs
+from skel2mjcf.tracking.balance import FOOT, IK_ITERATIONS, IK_LEG_DOFS, SIDES, LegSolver
 
 #: A body counts as planted on the floor when the reference has it this close to it (m).
 PLANTED_HEIGHT = 0.005
@@ -55,6 +68,15 @@ SMOOTHING = 0.02
 SLIDE_SPEED = 0.3
 #: Time (s) over which a held foot is let go after its stance (linearly).
 RELEASE_TIME = 0.15
+#: A still foot's calcaneus box pitched (heel to toe) up to this (rad) is turned flat onto
+#: the floor, the turn blended out linearly up to twice this: a heel strike or a push-off,
+#: pitched further, keeps its roll over the heel or the toes ...
+LEVEL_PITCH = np.radians(10.0)
+#: ... and a box rolled (sideways) up to this (rad) likewise.
+LEVEL_ROLL = np.radians(30.0)
+#: Shortest time (s) on both still feet that counts as standing (a walk's double support
+#: is shorter).
+STANDING_TIME = 0.3
 
 
 def body_corners(model: mujoco.MjModel, body: int) -> np.ndarray:
@@ -116,6 +138,33 @@ def slide(velocity: np.ndarray, stands: np.ndarray, dt: float) -> np.ndarray:
     return out
 
 
+def still_feet(
+    clearance: np.ndarray, frame_pos: np.ndarray, feet: list[list[int]], dt: float
+) -> np.ndarray:
+    """Whether each foot is low and still at each step (2, T): its lowest point (from
+    ``clearance`` (T, nbody) m) within :data:`STANCE_HEIGHT` of the floor and its slower
+    body (``frame_pos`` (T, nbody, 3) m, world, every ``dt`` s) slower than
+    :data:`STANCE_SPEED` horizontally, whichever foot is the lower."""
+    lowest = np.stack([clearance[:, bodies].min(axis=1) for bodies in feet])
+    speed = np.stack([np.linalg.norm(np.gradient(frame_pos[:, bodies, :2], dt, axis=0),
+                                     axis=2).min(axis=1) for bodies in feet])  # fmt: skip
+    return (lowest < STANCE_HEIGHT) & (speed < STANCE_SPEED)
+
+
+def standing_still(
+    clearance: np.ndarray, frame_pos: np.ndarray, feet: list[list[int]], dt: float
+) -> np.ndarray:
+    """Whether the body stands on both feet at each step (T,): both low and still
+    (:func:`still_feet`; same arguments) for at least :data:`STANDING_TIME` s on end, as
+    in quiet standing, a squat or a landing, and not in a gait's brief double support."""
+    both = still_feet(clearance, frame_pos, feet, dt).all(axis=0)
+    out = np.zeros_like(both)
+    for start, stop in true_runs(both):
+        if (stop - start) * dt >= STANDING_TIME:
+            out[start:stop] = True
+    return out
+
+
 def stance_mask(
     clearance: np.ndarray, frame_pos: np.ndarray, feet: list[list[int]], dt: float
 ) -> np.ndarray:
@@ -126,16 +175,64 @@ def stance_mask(
     s) moves slower than :data:`STANCE_SPEED` horizontally. A foot in double support is
     left alone: the other one carries the body there."""
     lowest = np.stack([clearance[:, bodies].min(axis=1) for bodies in feet])
-    speed = np.stack([np.linalg.norm(np.gradient(frame_pos[:, bodies, :2], dt, axis=0),
-                                     axis=2).min(axis=1) for bodies in feet])  # fmt: skip
-    return (lowest <= lowest[::-1]) & (lowest < STANCE_HEIGHT) & (speed < STANCE_SPEED)
+    return (lowest <= lowest[::-1]) & still_feet(clearance, frame_pos, feet, dt)
+
+
+def _share(angle: np.ndarray, limit: float) -> np.ndarray:
+    """How much (T,) of a tilt ``angle`` (T,) rad to take away: all of it up to ``limit``
+    rad, none from twice that, linearly in between."""
+    return np.clip(2.0 - np.abs(angle) / limit, 0.0, 1.0)
+
+
+def _foot_box(model: mujoco.MjModel, body: int) -> int | None:
+    """The colliding box geom of ``body`` (a calcaneus), None without one."""
+    boxes = [g for g in np.flatnonzero(model.geom_bodyid == body)
+             if model.geom_type[g] == mujoco.mjtGeom.mjGEOM_BOX
+             and (model.geom_contype[g] or model.geom_conaffinity[g])]  # fmt: skip
+    return int(boxes[0]) if boxes else None
+
+
+def _box_normal(axes: np.ndarray) -> np.ndarray:
+    """The upward normal (..., 3) of the face nearest the floor of boxes with world axes
+    ``axes`` (..., 3, 3) (columns)."""
+    up = np.abs(axes[..., 2, :]).argmax(axis=-1)
+    normal = np.take_along_axis(axes, up[..., None, None], axis=-1)[..., 0]
+    return normal * np.sign(normal[..., 2:3])
+
+
+def level_normals(
+    model: mujoco.MjModel, body: int, frame_mat: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """For ``body`` (a calcaneus) at world orientations ``frame_mat`` (T, 3, 3): the
+    upward normal (T, 3), world, of the face of its box nearest the floor, and the normal
+    (T, 3) that face should have: its own with its pitch (heel to toe) taken away up to
+    :data:`LEVEL_PITCH` and its roll (sideways) up to :data:`LEVEL_ROLL`, each blended out
+    up to twice that. Without a box, both straight up."""
+    geom = _foot_box(model, body)
+    if geom is None:
+        up = np.tile([0.0, 0.0, 1.0], (len(frame_mat), 1))
+        return up, up
+    local = np.zeros(9)
+    mujoco.mju_quat2Mat(local, model.geom_quat[geom])
+    axes = frame_mat @ local.reshape(3, 3)
+    normal = _box_normal(axes)
+    heading = axes[np.arange(len(axes)), :, np.abs(axes[:, 2]).argmin(axis=1)]
+    heading[:, 2] = 0.0
+    heading /= np.maximum(np.linalg.norm(heading, axis=1, keepdims=True), 1e-12)
+    across = np.cross([0.0, 0.0, 1.0], heading)
+    along, side = (normal * heading).sum(axis=1), (normal * across).sum(axis=1)
+    pitch, roll = np.arctan2(along, normal[:, 2]), np.arctan2(side, normal[:, 2])
+    target = normal - (_share(pitch, LEVEL_PITCH) * along)[:, None] * heading
+    target -= (_share(roll, LEVEL_ROLL) * side)[:, None] * across
+    return normal, target / np.linalg.norm(target, axis=1, keepdims=True)
 
 
 def sink_depth(clearance: float) -> float:
     """How far (m) to lower a standing foot whose lowest point is ``clearance`` m above the
-    floor: not at all within :data:`PLANTED_HEIGHT`, all the way from twice that up, and
-    a linear blend of the two in between (so that the change is continuous)."""
-    return clearance * min(max(clearance / PLANTED_HEIGHT - 1.0, 0.0), 1.0)
+    floor (negative: to raise one that far in it): not at all within
+    :data:`PLANTED_HEIGHT`, all the way from twice that, and a linear blend of the two in
+    between (so that the change is continuous)."""
+    return clearance * min(max(abs(clearance) / PLANTED_HEIGHT - 1.0, 0.0), 1.0)
 
 
 def planted_stance(
@@ -145,8 +242,9 @@ def planted_stance(
     frames: tuple[np.ndarray, np.ndarray, np.ndarray],
     dt: float,
 ) -> np.ndarray:
-    """``qpos`` (T, nq) with each stance foot lowered onto the floor and held where it stood
-    (see the module doc); ``frames``: the world position (T, nbody, 3), orientation
+    """``qpos`` (T, nq) with each stance foot lowered onto the floor (or raised onto it, a
+    still foot in it: a seated body's, :func:`~.reference.floor_lift`) and held where it
+    stood (see the module doc); ``frames``: the world position (T, nbody, 3), orientation
     (T, nbody, 3, 3) and clearance (T, nbody) of every body at ``qpos``
     (:func:`~skel2mjcf.tracking.reference.body_frames`); ``model`` is the scene's compiled
     model, ``mapping`` its PoseMapping, ``dt`` s between rows."""
@@ -154,7 +252,11 @@ def planted_stance(
     change = np.zeros((len(qpos), model.nv))
     legs = [LegSolver(model, mapping, side) for side in SIDES]
     feet = [[model.body(f"{b}_{side}").id for b in FOOT] for side in SIDES]
-    standing = stance_mask(clearance, frame_pos, feet, dt)
+    # a foot in the floor is the reference of a seated body, whose feet the lift out of the
+    # floor left in it (:func:`~.reference.floor_lift`): both feet go onto the floor
+    sunk = np.stack([clearance[:, bodies].min(axis=1) < 0.0 for bodies in feet])
+    standing = stance_mask(clearance, frame_pos, feet, dt) | (sunk & still_feet(
+        clearance, frame_pos, feet, dt))  # fmt: skip
     for bodies, stands, leg in zip(feet, standing, legs, strict=True):
         held = slide(sole_velocity(model, frame_pos, frame_mat, bodies, dt), stands, dt)
         lowest = clearance[:, bodies].min(axis=1)
@@ -168,8 +270,63 @@ def planted_stance(
         positions = frame_pos[rows, leg.body] - np.column_stack([held[rows], sink[rows]])
         solved = leg.solve(qpos[rows], positions, quats, IK_ITERATIONS)
         change[rows[:, None], leg.vel] = solved[:, leg.adr] - qpos[rows][:, leg.adr]
+    return _smoothly_changed(qpos, change, legs, dt)
+
+
+def _smoothly_changed(
+    qpos: np.ndarray, change: np.ndarray, legs: list[LegSolver], dt: float
+) -> np.ndarray:
+    """``qpos`` (T, nq) with the legs' hinges changed by ``change`` (T, nv), smoothed in
+    time by a Gaussian of :data:`SMOOTHING` s (rows ``dt`` s apart)."""
     change = gaussian_filter1d(change, SMOOTHING / dt, axis=0, mode="nearest")
     out = np.array(qpos)
     for leg in legs:
         out[:, leg.adr] += change[:, leg.vel]
     return out
+
+
+def level_feet(
+    model: mujoco.MjModel,
+    mapping,
+    qpos: np.ndarray,
+    frames: tuple[np.ndarray, np.ndarray, np.ndarray],
+    dt: float,
+) -> np.ndarray:
+    """``qpos`` (T, nq) with the feet of a standing body (:func:`standing_still`) turned at
+    their ankle and subtalar joints so that each calcaneus box stands flat (:func:`level_normals`;
+    see the module doc), by :data:`IK_ITERATIONS` Gauss-Newton steps on the box's normal
+    (within the joints' ranges), the changes smoothed in time (:data:`SMOOTHING`); the rest
+    of the leg is left alone (a straight knee in quiet standing is at its limit, where the
+    whole leg's inverse kinematics is singular). Arguments as for :func:`planted_stance`."""
+    frame_pos, frame_mat, clearance = frames
+    change = np.zeros((len(qpos), model.nv))
+    legs = [LegSolver(model, mapping, side) for side in SIDES]
+    feet = [[model.body(f"{b}_{side}").id for b in FOOT] for side in SIDES]
+    data = mujoco.MjData(model)
+    jac = np.zeros((3, model.nv))
+    standing = standing_still(clearance, frame_pos, feet, dt)
+    for leg in legs:
+        geom = _foot_box(model, leg.body)
+        normals, targets = level_normals(model, leg.body, frame_mat[:, leg.body])
+        rows = np.flatnonzero(
+            standing & (np.linalg.norm(np.cross(normals, targets), axis=1) > 1e-6)
+        )
+        if geom is None or rows.size == 0:
+            continue
+        joints = [IK_LEG_DOFS.index(name) for name in ("ankle_angle", "subtalar_angle")]
+        adr, vel = leg.adr[joints], leg.vel[joints]
+        low, high = leg.low[joints], leg.high[joints]
+        for i in rows:
+            data.qpos[:] = qpos[i]
+            for _ in range(IK_ITERATIONS):
+                mujoco.mj_kinematics(model, data)
+                mujoco.mj_comPos(model, data)
+                normal = _box_normal(data.geom_xmat[geom].reshape(3, 3))
+                turn = np.cross(normal, targets[i])  # the small rotation still needed
+                mujoco.mj_jacBody(model, data, None, jac, leg.body)
+                # a turn about the normal leaves it where it is: solve across it only
+                across = np.eye(3) - np.outer(normal, normal)
+                step = np.linalg.lstsq(across @ jac[:, vel], across @ turn, rcond=None)[0]
+                data.qpos[adr] = np.clip(data.qpos[adr] + step, low, high)
+            change[i, vel] = data.qpos[adr] - qpos[i, adr]
+    return _smoothly_changed(qpos, change, legs, dt)

@@ -29,6 +29,7 @@ from skel2mjcf.tracking.falls import diverged, fallen
 from skel2mjcf.tracking.layout import ModelLayout
 from skel2mjcf.tracking.planner import Planner, TrackingProblem
 from skel2mjcf.tracking.reference import ReferenceMotion, followed_path, offset_reference
+from skel2mjcf.tracking.supports import PROP_PREFIX, support_geoms
 
 #: Every how many steps the reference's own residual is evaluated.
 REFERENCE_STRIDE = 5
@@ -107,7 +108,8 @@ def scene_spec(built, toe_contact: bool = True, props: tuple[Prop, ...] = ()) ->
     The floor reports contacts from :data:`CONTACT_GAP` away (its ``gap``: such contacts
     exert no force until the geoms touch, MuJoCo ≥ 3.9 semantics), so that the controller
     can plan with a foot that is about to land or rests exactly on the floor; its contacts
-    are stiffer than MuJoCo's default (:data:`FLOOR_SOLREF`), and so are the props'. Without
+    are stiffer than MuJoCo's default (:data:`FLOOR_SOLREF`), and the props' are as the
+    floor's. Without
     ``toe_contact`` the toe boxes do not collide with the floor (for clips that bend no toes
     at push-off, whose rigid toe boxes would reach below the floor there; the foot box under
     the calcaneus, which reaches forward to the ball of the foot, then carries the foot
@@ -125,9 +127,10 @@ def scene_spec(built, toe_contact: bool = True, props: tuple[Prop, ...] = ()) ->
         quat = np.zeros(4)
         mujoco.mju_mat2Quat(quat, rotation.ravel())
         spec.worldbody.add_geom(  # light wood
-            name=f"prop_{k}_{prop.kind}", type=mujoco.mjtGeom.mjGEOM_BOX,
+            name=f"{PROP_PREFIX}{k}_{prop.kind}", type=mujoco.mjtGeom.mjGEOM_BOX,
             size=prop.half_sizes @ np.abs(SKEL_TO_MUJOCO.T), pos=SKEL_TO_MUJOCO @ prop.center,
             quat=quat, priority=1, solref=FLOOR_SOLREF, rgba=[0.72, 0.58, 0.42, 1.0],
+            gap=CONTACT_GAP,
         )  # fmt: skip
     if not toe_contact:
         for side in ("r", "l"):
@@ -155,19 +158,21 @@ def _foot_of_body(model: mujoco.MjModel) -> np.ndarray:
 
 
 def _floor_foot_contacts(
-    model: mujoco.MjModel, data: mujoco.MjData, floor: int
+    model: mujoco.MjModel, data: mujoco.MjData, floor: int | np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Of the current contacts between the floor and a foot body (:data:`FOOT_BODIES`):
-    their indices in ``data.contact``, the other geom of each and its foot (0: right, 1:
-    left)."""
+    """Of the current contacts between the floor (or any of the support geoms ``floor``:
+    the floor and the props) and a foot body (:data:`FOOT_BODIES`): their indices in
+    ``data.contact``, the other geom of each and its foot (0: right, 1: left)."""
     geoms = data.contact.geom
-    other = np.where(geoms[:, 0] == floor, geoms[:, 1], geoms[:, 0])
+    other = np.where(np.isin(geoms[:, 0], floor), geoms[:, 1], geoms[:, 0])
     sides = _foot_of_body(model)[model.geom_bodyid[other]]
-    index = np.flatnonzero((geoms == floor).any(axis=1) & (sides >= 0))
+    index = np.flatnonzero(np.isin(geoms, floor).any(axis=1) & (sides >= 0))
     return index, other[index], sides[index]
 
 
-def foot_slip_speeds(model: mujoco.MjModel, data: mujoco.MjData, floor: int) -> np.ndarray:
+def foot_slip_speeds(
+    model: mujoco.MjModel, data: mujoco.MjData, floor: int | np.ndarray
+) -> np.ndarray:
     """Mean horizontal speed (m/s) of the touching floor contact points of each foot (2,),
     NaN for a foot without contact. Needs kinematics and contacts of the current state."""
     speeds: list[list[float]] = [[], []]
@@ -181,9 +186,12 @@ def foot_slip_speeds(model: mujoco.MjModel, data: mujoco.MjData, floor: int) -> 
     return np.array([np.mean(s) if s else np.nan for s in speeds])
 
 
-def foot_ground_forces(model: mujoco.MjModel, data: mujoco.MjData, floor: int) -> np.ndarray:
+def foot_ground_forces(
+    model: mujoco.MjModel, data: mujoco.MjData, floor: int | np.ndarray
+) -> np.ndarray:
     """Ground reaction force (2, 3) N, world frame, on the right and left foot (its talus,
-    calcaneus and toes): the sum of the floor's contact forces on them in the step that
+    calcaneus and toes): the sum of the contact forces of the floor (or of the support
+    geoms ``floor``: the floor and the props) on them in the step that
     ``mj_step2`` (or ``mj_forward``) last solved."""
     out = np.zeros((2, 3))
     local = np.zeros(6)
@@ -192,7 +200,7 @@ def foot_ground_forces(model: mujoco.MjModel, data: mujoco.MjData, floor: int) -
     for k, side in zip(index[active], sides[active], strict=True):
         mujoco.mj_contactForce(model, data, k, local)
         force = data.contact.frame[k].reshape(3, 3).T @ local[:3]  # on geom2, from geom1
-        out[side] += force if data.contact.geom[k, 0] == floor else -force
+        out[side] += force if np.isin(data.contact.geom[k, 0], floor) else -force
     return out
 
 
@@ -281,12 +289,13 @@ def track(
     if planner is not None and residual:
         raise ValueError("the planner tracks without residual: pass residual=False")
     start = time.perf_counter()
-    model, floor = scene_model(built, toe_contact, clip.props or ())
-    layout = ModelLayout.from_model(model, built.mapping)
     if duration is not None:
         if duration <= 0:
             raise ValueError(f"duration must be positive, got {duration}")
         clip = clip.slice(0, int(np.floor(duration * clip.fps + 1e-9)) + 1)
+    model, floor = scene_model(built, toe_contact, clip.props or ())
+    floor = support_geoms(model, floor)  # the floor and the props carry the body
+    layout = ModelLayout.from_model(model, built.mapping)
     assisted = None
     if planner is not None:
         assisted = track(clip, built, residual=True, gains=gains, toe_contact=toe_contact,
