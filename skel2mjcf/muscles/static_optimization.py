@@ -25,6 +25,7 @@ import numpy as np
 from scipy.optimize import lsq_linear
 
 from skel2mjcf.mjcf.mapping import PoseMapping
+from skel2mjcf.motion.replay import differentiate
 from skel2mjcf.muscles.sampling import coupled_jacobian, coupling_folds, tendon_jacobian
 
 RESERVE_WEIGHT = 1.0  # per (N·m)²
@@ -64,20 +65,6 @@ def muscle_names(model: mujoco.MjModel) -> tuple[str, ...]:
     )
 
 
-def qvel_from_qpos(model: mujoco.MjModel, qpos: np.ndarray, dt: float) -> np.ndarray:
-    """Velocities (T, nv) of the positions ``qpos`` (T, nq) sampled every ``dt`` s: central
-    differences inside, one-sided at the ends (``mj_differentiatePos``, quaternion-aware)."""
-    if len(qpos) < 2:
-        return np.zeros((len(qpos), model.nv))
-    steps = np.zeros((len(qpos) - 1, model.nv))
-    for i in range(len(qpos) - 1):
-        mujoco.mj_differentiatePos(model, steps[i], dt, qpos[i], qpos[i + 1])
-    qvel = np.empty((len(qpos), model.nv))
-    qvel[0], qvel[-1] = steps[0], steps[-1]
-    qvel[1:-1] = 0.5 * (steps[:-1] + steps[1:])
-    return qvel
-
-
 def muscle_moments(
     model: mujoco.MjModel,
     mapping: PoseMapping,
@@ -92,7 +79,7 @@ def muscle_moments(
     tendons = model.actuator_trnid[actuators, 0]
     columns = np.array([model.joint(d).dofadr[0] for d in dofs], dtype=int)
     qpos = mapping.qpos_from_skel(poses)
-    qvel = qvel_from_qpos(model, qpos, dt)
+    qvel, _ = differentiate(model, qpos, 1.0 / dt)
     slides, folds = coupling_folds(model, mapping, poses)
     data = mujoco.MjData(model)
     act = model.actuator_actadr[actuators]
