@@ -22,11 +22,13 @@ from skel2mjcf.tracking.lqr import (
     LqrSettings,
     LqrWeights,
     Nominal,
+    RunLinearizer,
     linearization_grid,
     linearize,
     lqr_gains,
     riccati_step,
     state_difference,
+    transition_jacobians,
 )
 from skel2mjcf.tracking.tracker import scene_model
 
@@ -163,6 +165,36 @@ def test_gains_do_not_depend_on_the_threads(monkeypatch) -> None:
     np.testing.assert_array_equal(one[0][0], alone[0][0])
     assert not np.allclose(one[0][0], one[-1][0])
     assert done[-1] == nominal.n_steps - 1 and len(done) >= 2
+
+
+def test_linearizing_while_the_run_is_recorded_gives_the_same_gains() -> None:
+    """The ``A`` and ``B`` that :class:`RunLinearizer` computes beside the assisted run are
+    those of linearizing its steps afterwards, bit for bit, for the steps of the grid only;
+    a recorded step that is not the nominal's own is dropped; and the gains computed with
+    them are the gains computed without."""
+    model, _ = scene_model(walk_body())
+    layout = ModelLayout.from_model(model, walk_body().mapping)
+    settings = LqrSettings(weights=(LqrWeights(),), stride=2)
+    watcher = RunLinearizer(model, settings)
+    nominal = _nominal(track(walk(), walk_body(), residual=True, duration=0.15,
+                             step_hook=watcher))  # fmt: skip
+    known = watcher.jacobians(nominal)
+    assert known and all(step % 2 == 0 and step < nominal.n_steps - 1 for step in known)
+    data = mujoco.MjData(model)
+    for step, (a, b) in known.items():
+        again = transition_jacobians(model, nominal, step, data, settings.epsilon)
+        np.testing.assert_array_equal(a, again[0])
+        np.testing.assert_array_equal(b, again[1])
+    ((gains, feedforward),) = lqr_gains(model, layout, nominal, settings, known=known)
+    ((alone, alone_feedforward),) = lqr_gains(model, layout, nominal, settings)
+    np.testing.assert_array_equal(gains, alone)
+    np.testing.assert_array_equal(feedforward, alone_feedforward)
+    other = RunLinearizer(model, settings)
+    moved = mujoco.MjData(model)
+    moved.qpos[:], moved.qvel[:] = nominal.qpos[0], nominal.qvel[0]
+    moved.ctrl[:] = nominal.ctrl[0] + 0.01
+    other(0, moved)
+    assert other.jacobians(nominal) == {}
 
 
 @pytest.mark.parametrize("stride", [1, 3])

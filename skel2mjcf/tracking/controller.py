@@ -66,6 +66,7 @@ from scipy.optimize import nnls
 
 from skel2mjcf.tracking.layout import ModelLayout
 from skel2mjcf.tracking.reference import PLANTED_HEIGHT, ReferenceMotion
+from skel2mjcf.tracking.supports import is_support
 
 #: Root wrench error (fraction of body weight) that costs as much as a motor at full strength
 #: when the contact forces are chosen.
@@ -151,10 +152,10 @@ def floor_contacts(
     penetrating)), world frame."""
     contacts = data.contact
     geoms = contacts.geom
-    index = np.flatnonzero(np.isin(geoms, floor).any(axis=1))
+    index = np.flatnonzero(is_support(geoms, floor).any(axis=1))
     if index.size == 0:
         return []
-    foot_is_second = np.isin(geoms[index, 0], floor)
+    foot_is_second = is_support(geoms[index, 0], floor)
     other = np.where(foot_is_second, geoms[index, 1], geoms[index, 0])
     frames = contacts.frame[index].reshape(-1, 3, 3)
     normals = np.where(foot_is_second[:, None], frames[:, 0], -frames[:, 0])

@@ -59,6 +59,10 @@ from skel2mjcf.tracking.layout import ModelLayout
 
 #: Linearizations per thread in one block of the backward pass.
 BLOCK_STEPS = 32
+#: Memory (bytes) for the ``A`` and ``B`` that a :class:`RunLinearizer` computes while the
+#: run is recorded: they are held until the backward pass reaches them (the run's first
+#: steps, the last it reaches). 256 MiB is about 1,300 steps of the 69-DOF body.
+WATCH_BYTES = 256 * 2**20
 #: Steps from one linearization to the next.
 LINEARIZATION_STRIDE = 2
 
@@ -241,14 +245,15 @@ def riccati_step(
     state_gradient, control_gradient = gradients if gradients is not None else (0.0, 0.0)
     p_matrix, p_vector = value
     pb = p_matrix @ b
+    pa = p_matrix @ a  # Aᵀ(PA) is the step's largest product: PA once, no transposed copy
     control_hessian = b.T @ pb + control_weight * np.eye(b.shape[1])
-    cross = pb.T @ a
+    cross = b.T @ pa
     ahead = p_matrix @ defect + p_vector
     solved = np.linalg.solve(
         control_hessian, np.column_stack([cross, b.T @ ahead + control_gradient])
     )
     gain, feedforward = -solved[:, :-1], -solved[:, -1]
-    p_next = a.T @ p_matrix @ a + cross.T @ gain
+    p_next = a.T @ pa + cross.T @ gain
     p_next[np.diag_indices_from(p_next)] += state_weights
     p_vector = a.T @ ahead + cross.T @ feedforward + state_gradient
     return gain, feedforward, (0.5 * (p_next + p_next.T), p_vector)
@@ -266,6 +271,7 @@ def lqr_gains(
     nominal: Nominal,
     settings: LqrSettings,
     progress: Callable[[int], None] | None = None,
+    known: dict[int, tuple[np.ndarray, np.ndarray]] | None = None,
 ) -> list[tuple[np.ndarray, np.ndarray]]:
     """For each set of weights of ``settings`` (in order), the feedback gains ``K``
     (T-1, nu, 2nv) float32 and feed-forward changes ``k`` (T-1, nu) of every step of
@@ -274,7 +280,9 @@ def lqr_gains(
     ``settings.stride`` steps) and interpolated linearly in between; each step's defect is
     its own. Each block of steps is shared out over ``settings.threads`` threads (MuJoCo
     releases the GIL), Jacobians and defects alike, the next block while this one's
-    Riccati steps run, so two blocks' Jacobians are held at most."""
+    Riccati steps run, so two blocks' Jacobians are held at most. ``known``: ``A`` and ``B``
+    of grid steps computed before (:class:`RunLinearizer`), not computed again."""
+    known = known or {}
     steps = nominal.n_steps - 1
     out = [(np.zeros((steps, model.nu, 2 * model.nv), dtype=np.float32),
             np.zeros((steps, model.nu))) for _ in settings.weights]  # fmt: skip
@@ -300,7 +308,7 @@ def lqr_gains(
     def submit(k: int) -> list[tuple[list[tuple[str, int]], Future]]:
         """Block ``k``'s Jacobians and defects, shared out over the threads."""
         start, end = blocks[k]
-        tasks = [("jacobians", int(g)) for g in owned[k]]
+        tasks = [("jacobians", int(g)) for g in owned[k] if int(g) not in known]
         tasks += [("defect", i) for i in range(start, end)]
         shares = [tasks[t::threads] for t in range(threads)]
         return [
@@ -316,7 +324,8 @@ def lqr_gains(
                     for task, result in zip(share, future.result(), strict=True)}  # fmt: skip
             # the next block is linearized while this one's Riccati steps run
             pending = submit(k + 1) if k + 1 < len(blocks) else []
-            jacobians.update({g: done[("jacobians", g)] for g in map(int, owned[k])})
+            jacobians.update({g: known[g] if g in known else done[("jacobians", g)]
+                              for g in map(int, owned[k])})  # fmt: skip
             for i in range(end - 1, start - 1, -1):
                 a, b = _interpolated(jacobians, grid, i)
                 defect = done[("defect", i)]
@@ -357,10 +366,12 @@ class LqrPolicy:
         nominal: Nominal,
         settings: LqrSettings,
         progress: Callable[[int], None] | None = None,
+        known: dict[int, tuple[np.ndarray, np.ndarray]] | None = None,
     ) -> None:
         self.model, self.nominal = model, nominal
         first = replace(settings, weights=settings.weights[:1])
-        self.gains, self.feedforward = lqr_gains(model, layout, nominal, first, progress)[0]
+        self.gains, self.feedforward = lqr_gains(model, layout, nominal, first, progress,
+                                                 known)[0]  # fmt: skip
 
     @property
     def n_steps(self) -> int:
@@ -374,3 +385,50 @@ class LqrPolicy:
         error = state_difference(self.model, data.qpos, data.qvel, nominal.qpos[step],
                                  nominal.qvel[step])  # fmt: skip
         return nominal.ctrl[step] + self.feedforward[step] + self.gains[step] @ error
+
+
+class RunLinearizer:
+    """Linearizes the steps of a run while it is being recorded, on a thread of its own:
+    while the single-threaded residual-assisted run is simulated, the second core would
+    otherwise idle, and the ``A`` and ``B`` of a step depend on that step alone (its state,
+    controls and applied force; :func:`transition_jacobians` warm-starts from the step
+    itself). Call it at every step of the run, after the step's controls and applied force
+    are set and before the physics step; :meth:`jacobians` then gives what it computed.
+    Every ``settings.stride``-th step is linearized (the steps that
+    :func:`linearization_grid` holds whatever the run's length), up to :data:`WATCH_BYTES`
+    of Jacobians."""
+
+    def __init__(self, model: mujoco.MjModel, settings: LqrSettings) -> None:
+        self.model, self.settings = model, settings
+        self._data = mujoco.MjData(model)
+        self._room = WATCH_BYTES // (8 * 2 * model.nv * (2 * model.nv + model.nu))
+        self._pool = ThreadPoolExecutor(1)
+        #: step -> (its row of the run, the Future of its A and B)
+        self._steps: dict[int, tuple[Nominal, Future]] = {}
+
+    def __call__(self, step: int, data: mujoco.MjData) -> None:
+        """Records step ``step`` of the run from ``data`` and queues its linearization."""
+        if step % self.settings.stride or len(self._steps) >= self._room:
+            return
+        row = Nominal(data.qpos[None].copy(), data.qvel[None].copy(), data.ctrl[None].copy(),
+                      data.qfrc_applied[None].copy())  # fmt: skip
+        future = self._pool.submit(transition_jacobians, self.model, row, 0, self._data,
+                                   self.settings.epsilon)  # fmt: skip
+        self._steps[step] = (row, future)
+
+    def jacobians(self, nominal: Nominal) -> dict[int, tuple[np.ndarray, np.ndarray]]:
+        """``A`` and ``B`` of the recorded steps that are ``nominal``'s own (same state,
+        controls and applied force), of those linearized or begun by now: the rest is
+        dropped, to be linearized with all the threads of :func:`lqr_gains`. Call once,
+        when the run is over."""
+        for _, future in self._steps.values():
+            future.cancel()
+        self._pool.shutdown(wait=True)
+        out = {}
+        for step, (row, future) in self._steps.items():
+            if future.cancelled() or step >= nominal.n_steps - 1:
+                continue
+            if all(np.array_equal(getattr(row, name)[0], getattr(nominal, name)[step])
+                   for name in ("qpos", "qvel", "ctrl", "applied")):  # fmt: skip
+                out[step] = future.result()
+        return out

@@ -16,7 +16,7 @@ import numpy as np
 
 from skel2mjcf.tracking.falls import diverged, fallen
 from skel2mjcf.tracking.layout import ModelLayout
-from skel2mjcf.tracking.lqr import LqrPolicy, LqrSettings, Nominal
+from skel2mjcf.tracking.lqr import LqrPolicy, LqrSettings, Nominal, RunLinearizer
 from skel2mjcf.tracking.planner import TrackingProblem
 
 
@@ -32,6 +32,11 @@ class LqrPlanner:
     def plan(self, problem: TrackingProblem) -> StabilizedRun:
         return StabilizedRun(problem, self.settings)
 
+    def watch(self, model: mujoco.MjModel) -> RunLinearizer | None:
+        """Linearizes the assisted run while it is recorded, on a thread besides the run's
+        (None with ``settings.threads`` 1: one thread in all)."""
+        return RunLinearizer(model, self.settings) if self.settings.threads > 1 else None
+
 
 class StabilizedRun:
     """Drives the motors by the kept regulator (see the module docstring); nothing but the
@@ -41,6 +46,7 @@ class StabilizedRun:
         model, layout, assisted = problem.model, problem.layout, problem.assisted
         nominal = Nominal.from_run(assisted.qpos, assisted.qvel, assisted.ctrl,
                                    assisted.residual, layout)  # fmt: skip
+        known = None if problem.watched is None else problem.watched.jacobians(nominal)
         self.layout, dt, tried = layout, model.opt.timestep, []
         say, report, best = problem.say, problem.progress, None
         for index, weights in enumerate(settings.weights):
@@ -49,7 +55,8 @@ class StabilizedRun:
                 lambda done, n=number: report(f"regulator {n}: linearized", done,
                                               nominal.n_steps - 1))  # fmt: skip
             self.policy = LqrPolicy(model, layout, nominal,
-                                    replace(settings, weights=(weights,)), progress)  # fmt: skip
+                                    replace(settings, weights=(weights,)), progress,
+                                    known)  # fmt: skip
             tried.append(self._trial(model, layout, assisted.reference.body_pos))
             if say is not None:
                 say(f"regulator {number}/{len(settings.weights)} "

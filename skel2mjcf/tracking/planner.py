@@ -9,6 +9,13 @@ Tracking without an assist is two stages, like a dm_control agent acting in its 
    policy sets ``data.ctrl`` from the simulated state and returns the torques it asked of
    the motors (N·m, before their strength limits), which the run records.
 
+A planner may also watch the assisted run while it is recorded (like a dm_control task's
+``before_step`` hook): if it has a ``watch(model)`` method, the tracker calls what that
+returns (unless None) as ``hook(step, data)`` at every step of the run, after the step's
+controls and residual are set, and passes the hook on to ``plan`` as
+``problem.watched``. The LQR planner linearizes the run there, on the core the run
+leaves idle.
+
 A planner also says what it is for ``report.json`` (``report()``). The shipped planner is
 the time-varying LQR (:class:`~skel2mjcf.tracking.lqr_planner.LqrPlanner`).
 """
@@ -17,7 +24,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import mujoco
 import numpy as np
@@ -33,13 +40,15 @@ class TrackingProblem:
     """What a planner plans from: the scene ``model`` (no residual acts in it), its
     ``layout``, and ``assisted``, the residual-assisted run of the clip on the consistent
     reference (its states, controls and residual wrench per step). ``progress(what, done,
-    total)`` reports a stage's steps done; ``say(line)`` reports one line."""
+    total)`` reports a stage's steps done; ``say(line)`` reports one line. ``watched``: the
+    planner's own ``watch`` hook that saw the assisted run (None: it has none)."""
 
     model: mujoco.MjModel
     layout: ModelLayout
     assisted: TrackingResult
     progress: Callable[[str, int, int], None] | None = None
     say: Callable[[str], None] | None = None
+    watched: Any = None
 
 
 class Policy(Protocol):

@@ -32,6 +32,14 @@ def support_geoms(model: mujoco.MjModel, floor: int) -> np.ndarray:
     return np.concatenate([[floor], prop_geoms(model)]).astype(int)
 
 
+def is_support(geoms: np.ndarray, supports: int | np.ndarray) -> np.ndarray:
+    """Whether each geom id of ``geoms`` (any shape) is the support geom ``supports`` or one
+    of several (:func:`support_geoms`): a bool array of ``geoms``' shape. A broadcast
+    comparison, as ``np.isin`` gives, at a small fraction of its cost for the few supports
+    of a scene (it runs on every contact of every step)."""
+    return (np.asarray(geoms)[..., None] == np.atleast_1d(supports)).any(axis=-1)
+
+
 def support_heights(model: mujoco.MjModel, points: np.ndarray) -> np.ndarray:
     """Height (...,) m, world z, of the surface under each of ``points`` (..., 3) m,
     MuJoCo world: the top of the highest prop whose top face (widened by

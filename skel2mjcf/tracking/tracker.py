@@ -29,7 +29,7 @@ from skel2mjcf.tracking.falls import diverged, fallen
 from skel2mjcf.tracking.layout import ModelLayout
 from skel2mjcf.tracking.planner import Planner, TrackingProblem
 from skel2mjcf.tracking.reference import ReferenceMotion, followed_path, offset_reference
-from skel2mjcf.tracking.supports import PROP_PREFIX, support_geoms
+from skel2mjcf.tracking.supports import PROP_PREFIX, is_support, support_geoms
 
 #: Every how many steps the reference's own residual is evaluated.
 REFERENCE_STRIDE = 5
@@ -164,9 +164,9 @@ def _floor_foot_contacts(
     the floor and the props) and a foot body (:data:`FOOT_BODIES`): their indices in
     ``data.contact``, the other geom of each and its foot (0: right, 1: left)."""
     geoms = data.contact.geom
-    other = np.where(np.isin(geoms[:, 0], floor), geoms[:, 1], geoms[:, 0])
+    other = np.where(is_support(geoms[:, 0], floor), geoms[:, 1], geoms[:, 0])
     sides = _foot_of_body(model)[model.geom_bodyid[other]]
-    index = np.flatnonzero(np.isin(geoms, floor).any(axis=1) & (sides >= 0))
+    index = np.flatnonzero(is_support(geoms, floor).any(axis=1) & (sides >= 0))
     return index, other[index], sides[index]
 
 
@@ -174,16 +174,19 @@ def foot_slip_speeds(
     model: mujoco.MjModel, data: mujoco.MjData, floor: int | np.ndarray
 ) -> np.ndarray:
     """Mean horizontal speed (m/s) of the touching floor contact points of each foot (2,),
-    NaN for a foot without contact. Needs kinematics and contacts of the current state."""
-    speeds: list[list[float]] = [[], []]
-    jacp = np.zeros((3, model.nv))
+    NaN for a foot without contact. Needs kinematics, velocities and contacts of the
+    current state (``mj_step1`` or ``mj_forward``): a point's velocity is its body's
+    ``cvel`` moved from the body's subtree centre of mass to the point."""
     index, other, sides = _floor_foot_contacts(model, data, floor)
     touching = data.contact.dist[index] <= 0
-    for k, geom, side in zip(index[touching], other[touching], sides[touching], strict=True):
-        body = model.geom_bodyid[geom]
-        mujoco.mj_jac(model, data, jacp, None, data.contact.pos[k], body)
-        speeds[side].append(float(np.linalg.norm((jacp @ data.qvel)[:2])))
-    return np.array([np.mean(s) if s else np.nan for s in speeds])
+    index, sides = index[touching], sides[touching]
+    bodies = model.geom_bodyid[other[touching]]
+    velocity = data.cvel[bodies]  # (rotation, translation) at the subtree's centre of mass
+    arm = data.contact.pos[index] - data.subtree_com[model.body_rootid[bodies]]
+    speed = np.linalg.norm((velocity[:, 3:] + np.cross(velocity[:, :3], arm))[:, :2], axis=1)
+    count = np.bincount(sides, minlength=2)
+    with np.errstate(invalid="ignore"):  # a foot without contact: 0/0, NaN
+        return np.bincount(sides, weights=speed, minlength=2) / count
 
 
 def foot_ground_forces(
@@ -200,7 +203,7 @@ def foot_ground_forces(
     for k, side in zip(index[active], sides[active], strict=True):
         mujoco.mj_contactForce(model, data, k, local)
         force = data.contact.frame[k].reshape(3, 3).T @ local[:3]  # on geom2, from geom1
-        out[side] += force if np.isin(data.contact.geom[k, 0], floor) else -force
+        out[side] += force if is_support(data.contact.geom[k, 0], floor) else -force
     return out
 
 
@@ -268,6 +271,7 @@ def track(
     planner: Planner | None = None,
     consistent: bool = False,
     progress: Callable[[str], None] | None = None,
+    step_hook: Callable[[int, mujoco.MjData], None] | None = None,
 ) -> TrackingResult:
     """Track ``clip`` with ``built`` (a :class:`skel2mjcf.mjcf.BuiltModel`, free root, motor
     actuators) on a floor; ``residual`` applies the (capped) residual root wrench;
@@ -281,7 +285,9 @@ def track(
     residual-assisted run of the clip (``residual=True, consistent=True``; the run stops
     where that one fell). ``consistent`` first filters and changes the followed root path so
     that the reference's own residual falls (:mod:`.consistency`). ``progress`` gets one
-    line per simulated second.
+    line per simulated second. ``step_hook(step, data)`` is called at every step of the
+    run, after its controls (and residual) are set, before the physics step; a planner's
+    ``watch`` hook (:mod:`.planner`) sees the assisted run so.
 
     A run stops at a fall, or when the simulation diverges (non-finite or runaway state,
     :func:`~.falls.diverged`): ``diverged`` is then set and its metrics are not to be
@@ -296,12 +302,15 @@ def track(
     model, floor = scene_model(built, toe_contact, clip.props or ())
     floor = support_geoms(model, floor)  # the floor and the props carry the body
     layout = ModelLayout.from_model(model, built.mapping)
-    assisted = None
+    assisted = watched = None
     if planner is not None:
+        watch = getattr(planner, "watch", None)
+        watched = watch(model) if watch is not None else None
         assisted = track(clip, built, residual=True, gains=gains, toe_contact=toe_contact,
                          root_smoothing=root_smoothing, balance=balance, consistent=True,
                          progress=None if progress is None
-                         else lambda line: progress(f"residual-assisted run: {line}"))  # fmt: skip
+                         else lambda line: progress(f"residual-assisted run: {line}"),
+                         step_hook=watched)  # fmt: skip
     balance = not residual if balance is None else balance
 
     path = None
@@ -354,7 +363,8 @@ def track(
     if planner is not None:
         steps_done = _seconds_progress(progress, clip.source, reference.dt, start)
         said = None if progress is None else lambda line: progress(f"{clip.source}: {line}")
-        policy = planner.plan(TrackingProblem(model, layout, assisted, steps_done, said))
+        policy = planner.plan(TrackingProblem(model, layout, assisted, steps_done, said,
+                                              watched))  # fmt: skip
     data = mujoco.MjData(model)
     data.qpos[:] = reference.qpos[0]
     data.qvel[:] = reference.qvel[0]
@@ -402,6 +412,8 @@ def track(
             rows["torque"][i] = command.torque
             rows["contact"][i] = command.contact_force
         rows["ctrl"][i] = data.ctrl
+        if step_hook is not None:
+            step_hook(i, data)
         mujoco.mj_step2(model, data)
         rows["grf"][i] = foot_ground_forces(model, data, floor)
     # the last recorded state has no command of its own: repeat the previous one
