@@ -24,6 +24,7 @@ import scipy.sparse
 import scipy.sparse.linalg
 
 from skel2mjcf.skel.skeleton import DOF_NAMES, DOF_RANGES
+from skel2mjcf.tracking.chain import BodyChain, quat_matrix
 
 #: Least-squares weights relative to the ZMP error (m): a shift of 5 cm costs as much as
 #: 1 cm of ZMP error, a shift acceleration of 1 m/s² as much as 1 cm.
@@ -141,11 +142,11 @@ class LegSolver:
     ) -> None:
         self.damping = damping
         dofs = [DOF_NAMES.index(f"{name}_{side}") for name in IK_LEG_DOFS]
-        self.model = model
         self.adr = mapping.hinge_adr[dofs]
         self.vel = np.array([model.joint(DOF_NAMES[k]).dofadr[0] for k in dofs])
         self.low, self.high = (DOF_RANGES[dofs] * mapping.hinge_scale[dofs, None]).T
         self.body = model.body(f"calcn_{side}").id
+        self.chain = BodyChain.to_body(model, self.body)
 
     def solve(
         self, qpos: np.ndarray, position: np.ndarray, quat: np.ndarray, iterations: int
@@ -167,34 +168,19 @@ def solve_legs(
     different legs) moved, in ``iterations`` Gauss-Newton steps, toward its calcaneus at
     world ``position`` (L, n, 3) m with orientation ``quat`` (L, n, 4). The rows, and the
     legs, are independent (one leg's hinges do not move the other's calcaneus): each
-    iteration runs the kinematics once per row for all legs and then solves every leg's
-    and row's damped normal equations at once."""
-    model = legs[0].model
-    data = mujoco.MjData(model)
+    iteration computes each leg's calcaneus frame and Jacobian for all rows at once
+    (:class:`~skel2mjcf.tracking.chain.BodyChain`) and solves every row's damped normal
+    equations at once."""
     out = np.array(qpos, dtype=float)
-    n, count = len(out), len(legs)
-    bodies = np.array([leg.body for leg in legs])
-    frame_pos, frame_quat = np.empty((n, count, 3)), np.empty((n, count, 4))
-    frame_mat, jac = np.empty((n, count, 9)), np.empty((n, count, 6, model.nv))
     for _ in range(iterations):
-        for i in range(n):
-            data.qpos[:] = out[i]
-            mujoco.mj_kinematics(model, data)
-            mujoco.mj_comPos(model, data)
-            frame_pos[i], frame_quat[i], frame_mat[i] = (
-                data.xpos[bodies], data.xquat[bodies], data.xmat[bodies])  # fmt: skip
-            for k, body in enumerate(bodies):
-                mujoco.mj_jacBody(model, data, jac[i, k, :3], jac[i, k, 3:], body)
-        turn = (
-            frame_mat.reshape(n, count, 3, 3)
-            @ quat_difference(quat.transpose(1, 0, 2), frame_quat)[..., None]
-        )  # local -> world
-        error = np.concatenate([position.transpose(1, 0, 2) - frame_pos, turn[..., 0]], axis=2)
         for k, leg in enumerate(legs):
-            moved = jac[:, k][:, :, leg.vel]
+            frame_pos, frame_quat, axes = leg.chain.frames(out)
+            moved = leg.chain.jacobian(frame_pos, axes, leg.vel)
+            turn = quat_matrix(frame_quat) @ quat_difference(quat[k], frame_quat)[..., None]
+            error = np.concatenate([position[k] - frame_pos, turn[..., 0]], axis=1)
             transposed = moved.transpose(0, 2, 1)
             normal = transposed @ moved + leg.damping * np.eye(leg.vel.size)
-            step = np.linalg.solve(normal, transposed @ error[:, k, :, None])[..., 0]
+            step = np.linalg.solve(normal, transposed @ error[..., None])[..., 0]
             out[:, leg.adr] = np.clip(out[:, leg.adr] + step, leg.low, leg.high)
     return out
 
@@ -209,12 +195,7 @@ def keep_feet(
     """``qpos`` (T, nq) with the leg hinges changed so that each calcaneus body has the pose
     it has in ``targets`` (T, nq) (:class:`LegSolver`, :data:`IK_ITERATIONS` steps of
     ``damping``)."""
-    goal = mujoco.MjData(model)
     legs = [LegSolver(model, mapping, side, damping) for side in SIDES]
-    bodies = [leg.body for leg in legs]
-    position, quat = np.empty((len(legs), len(qpos), 3)), np.empty((len(legs), len(qpos), 4))
-    for i, row in enumerate(targets):
-        goal.qpos[:] = row
-        mujoco.mj_kinematics(model, goal)
-        position[:, i], quat[:, i] = goal.xpos[bodies], goal.xquat[bodies]
+    goals = [leg.chain.frames(np.asarray(targets, dtype=float))[:2] for leg in legs]
+    position, quat = (np.stack([goal[k] for goal in goals]) for k in range(2))
     return solve_legs(legs, qpos, position, quat, IK_ITERATIONS)
