@@ -220,6 +220,9 @@ class TrackingController:
         self.gravity = float(np.linalg.norm(model.opt.gravity))
         #: the DOFs whose accelerations the controller chooses: root, then the hinges
         self.free_dofs = np.concatenate([layout.root_dofs, layout.actuator_dofs])
+        #: the slide-slide and slide-free blocks of the inverse dynamics' slope
+        self._slide_blocks = (np.ix_(layout.slide_dofs, layout.slide_dofs),
+                              np.ix_(layout.slide_dofs, self.free_dofs))  # fmt: skip
         self._root_weight = 1.0 / np.repeat(
             [ROOT_LINEAR_ACCELERATION, ROOT_ANGULAR_ACCELERATION], 3
         )
@@ -253,9 +256,9 @@ class TrackingController:
         slides, free = layout.slide_dofs, self.free_dofs
         free_slope = slope[:, free]
         if slides.size:
+            slide_slide, slide_free = self._slide_blocks
             solve = np.linalg.solve(
-                slope[np.ix_(slides, slides)],
-                np.column_stack([-force[slides], -slope[np.ix_(slides, free)]]),
+                slope[slide_slide], np.column_stack([-force[slides], -slope[slide_free]])
             )
             force += slope[:, slides] @ solve[:, 0]
             free_slope = free_slope + slope[:, slides] @ solve[:, 1:]

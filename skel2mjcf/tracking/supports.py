@@ -37,7 +37,10 @@ def is_support(geoms: np.ndarray, supports: int | np.ndarray) -> np.ndarray:
     of several (:func:`support_geoms`): a bool array of ``geoms``' shape. A broadcast
     comparison, as ``np.isin`` gives, at a small fraction of its cost for the few supports
     of a scene (it runs on every contact of every step)."""
-    return (np.asarray(geoms)[..., None] == np.atleast_1d(supports)).any(axis=-1)
+    supports = np.atleast_1d(supports)
+    if supports.size == 1:  # the floor alone, the common case
+        return np.asarray(geoms) == supports[0]
+    return (np.asarray(geoms)[..., None] == supports).any(axis=-1)
 
 
 def support_heights(model: mujoco.MjModel, points: np.ndarray) -> np.ndarray:

@@ -181,12 +181,13 @@ def foot_slip_speeds(
     touching = data.contact.dist[index] <= 0
     index, sides = index[touching], sides[touching]
     bodies = model.geom_bodyid[other[touching]]
-    velocity = data.cvel[bodies]  # (rotation, translation) at the subtree's centre of mass
+    turn, move = data.cvel[bodies, :3], data.cvel[bodies, 3:]  # at the subtree's COM
     arm = data.contact.pos[index] - data.subtree_com[model.body_rootid[bodies]]
-    speed = np.linalg.norm((velocity[:, 3:] + np.cross(velocity[:, :3], arm))[:, :2], axis=1)
+    speed = np.hypot(move[:, 0] + turn[:, 1] * arm[:, 2] - turn[:, 2] * arm[:, 1],
+                     move[:, 1] + turn[:, 2] * arm[:, 0] - turn[:, 0] * arm[:, 2])  # fmt: skip
     count = np.bincount(sides, minlength=2)
-    with np.errstate(invalid="ignore"):  # a foot without contact: 0/0, NaN
-        return np.bincount(sides, weights=speed, minlength=2) / count
+    return np.divide(np.bincount(sides, weights=speed, minlength=2), count,
+                     out=np.full(2, np.nan), where=count > 0)  # fmt: skip
 
 
 def foot_ground_forces(
