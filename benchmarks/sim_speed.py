@@ -10,10 +10,15 @@
    other load on a shared machine) and of wall time, with nv, geoms, equality
    constraints, the mean constraint rows per step, the contacts at the end and the worst
    drift (mm) of the coupled slides from their exact values during the drop.
-   Bodies: the CMU humanoid (``CMUHumanoidPositionControlledV2020``),
-   ``SkelWalker(skin=False, bones=False)`` in the ``exact`` preset, the same with the
-   sparse constraint Jacobian MuJoCo picks by itself (the setting before the dense one),
-   and the ``fast`` preset.
+   Bodies: the CMU humanoid (``CMUHumanoidPositionControlledV2020``, the reference of the
+   "× CMU" column), ``SkelWalker(skin=False, bones=False)`` in the ``exact`` preset, the
+   same with the sparse constraint Jacobian MuJoCo picks by itself (the setting before the
+   dense one), and the ``fast`` preset; then two pairs that act alike at zero controls.
+   The V2020 humanoid's position servos hold every joint at a fixed angle, so it lands
+   stiff, lying on its back on ~5 contacts, while the SKEL walker's torque motors at zero
+   go limp and it lies in a heap on 14-16 contacts with joints at their range ends. The
+   limp pair: dm_control's torque-driven ``CMUHumanoid`` (the reference of the "× limp"
+   column); the servo pair: the SKEL walker with ``actuators="position"`` in each preset.
 2. dm_control environment steps per second (``skel2mjcf.dm_control.make_environment``,
    30 ms control steps of 15 physics steps, uniformly random actions, resets included) of
    the ``stand`` task and of the ``track`` task on the bundled walk, per preset.
@@ -24,7 +29,14 @@
    ``J·M⁻¹·Jᵀ`` is computed only for noslip. Then where the SKEL body's extra cost over
    the CMU humanoid goes, stage by stage. The Python timer callback costs time of its own
    (~50 µs per step, mostly in "other"): compare stages between bodies, not with 1/rate.
-4. What ``fast`` costs: the per-body pose error (mm) against the SKEL reference
+4. What each kind of constraint costs: the drop test's steps per second again with the
+   contacts off (``mjDSBL_CONTACT``: the body falls through the floor, so only couplings
+   and joint limits remain) and with every constraint off (``mjDSBL_CONSTRAINT``).
+5. Settings tried on ``exact`` (each on a fresh ``exact`` walker's compiled model, in the
+   drop test beside the two CMU humanoids): the Newton solver's ``iterations`` 3 (the
+   drop needs ~6), ``ls_iterations`` 5, ``tolerance`` 1e-6, and ``fast``'s contacts
+   (the condim-1 geoms above the floor's priority: trunk and limbs frictionless).
+6. What ``fast`` costs: the per-body pose error (mm) against the SKEL reference
    (:func:`skel2mjcf.checks.match_report.pose_error`) over the match report's 100 random
    poses and over the frames of the bundled walk.
 
@@ -51,12 +63,25 @@ from skel2mjcf.checks.match_report import pose_error
 from skel2mjcf.dm_control import SkelWalker, make_environment
 from skel2mjcf.io.bundled import demo_walk_path
 from skel2mjcf.mjcf import build_from_model
+from skel2mjcf.mjcf.collision import FRICTIONLESS_CONDIM, FRICTIONLESS_PRIORITY
 from skel2mjcf.mjcf.kinematic_tree import FREE_JOINT_NAME
 from skel2mjcf.mjcf.scene import PHYSICS_PRESETS
 from skel2mjcf.motion import read_motion
 from skel2mjcf.skel.source import load_model
 
 DROP_ROOT_HEIGHT = 1.0  # m
+CMU = "CMU humanoid (V2020, position)"
+CMU_LIMP = "CMU humanoid (torque, limp)"
+EXACT = "SKEL exact"
+FAST = "SKEL fast"
+#: Profiled bodies: (column, label).
+PROFILED = (("CMU", CMU), ("CMU limp", CMU_LIMP), ("exact", EXACT), ("fast", FAST))
+#: Section 4: (column, disabled constraint kinds).
+CONSTRAINTS_OFF = (
+    ("all on", 0),
+    ("no contacts", mujoco.mjtDisableBit.mjDSBL_CONTACT),
+    ("none", mujoco.mjtDisableBit.mjDSBL_CONSTRAINT),
+)
 PROFILE_STRIDE = 10  # profile every 10th state of the drop test
 #: MuJoCo constraint types counted per step (mjtConstraint).
 ROW_KINDS = {
@@ -140,10 +165,11 @@ def slide_drift_mm(walker: SkelWalker, history: np.ndarray) -> float | None:
     return float(1e3 * np.abs(history[:, mapping.slide_adr] - exact).max())
 
 
-def skel_walker(physics: str, jacobian: str | None = None) -> SkelWalker:
-    """The benchmarked SKEL walker (no skin or bone meshes); ``jacobian`` overrides the
-    constraint Jacobian option ('auto': MuJoCo's own choice, sparse at this nv)."""
-    walker = SkelWalker(skin=False, bones=False, physics=physics)
+def skel_walker(physics: str, jacobian: str | None = None, actuators: str = "motor") -> SkelWalker:
+    """The benchmarked SKEL walker (no skin or bone meshes) with ``actuators`` ('motor':
+    torque motors, 'position': servos); ``jacobian`` overrides the constraint Jacobian
+    option ('auto': MuJoCo's own choice, sparse at this nv)."""
+    walker = SkelWalker(skin=False, bones=False, physics=physics, actuators=actuators)
     if jacobian is not None:
         walker.mjcf_model.option.jacobian = jacobian
     return walker
@@ -151,10 +177,13 @@ def skel_walker(physics: str, jacobian: str | None = None) -> SkelWalker:
 
 def bodies(root_height: float | None) -> list[Body]:
     makers: list[tuple[str, Callable[[], object]]] = [
-        ("CMU humanoid (V2020, position)", cmu_humanoid.CMUHumanoidPositionControlledV2020),
-        ("SKEL exact", lambda: skel_walker("exact")),
+        (CMU, cmu_humanoid.CMUHumanoidPositionControlledV2020),
+        (EXACT, lambda: skel_walker("exact")),
         ("SKEL exact, sparse Jacobian (before)", lambda: skel_walker("exact", "auto")),
-        ("SKEL fast", lambda: skel_walker("fast")),
+        (FAST, lambda: skel_walker("fast")),
+        (CMU_LIMP, cmu_humanoid.CMUHumanoid),
+        ("SKEL exact, position actuators", lambda: skel_walker("exact", actuators="position")),
+        ("SKEL fast, position actuators", lambda: skel_walker("fast", actuators="position")),
     ]
     return [drop_body(label, make(), root_height) for label, make in makers]
 
@@ -191,9 +220,10 @@ def drop_table(group: list[Body], steps: int, rounds: int) -> None:
             cpu, wall, rows, ncon, drift = drop(body, steps)
             best[body.label] = (max(best[body.label][0], cpu), max(best[body.label][1], wall))
             info[body.label] = (rows, ncon, drift)
-    reference = best[group[0].label][0]
+    reference, limp = best[CMU][0], best[CMU_LIMP][0]
     print(f"{'body':<38} {'nv':>3} {'geoms':>5} {'eq':>3} {'rows eq/lim/con':>16} "
-          f"{'ncon':>4} {'drift mm':>8} {'steps/s cpu':>11} {'wall':>7} {'× CMU':>6}")  # fmt: skip
+          f"{'ncon':>4} {'drift mm':>8} {'steps/s cpu':>11} {'wall':>7} {'× CMU':>6} "
+          f"{'× limp':>6}")  # fmt: skip
     for body in group:
         rows, ncon, drift = info[body.label]
         m = body.model
@@ -201,7 +231,8 @@ def drop_table(group: list[Body], steps: int, rounds: int) -> None:
         shown = "-" if drift is None else f"{drift:.3f}"
         cpu, wall = best[body.label]
         print(f"{body.label:<38} {m.nv:>3} {m.ngeom - 1:>5} {m.neq:>3} {split:>16} {ncon:>4} "
-              f"{shown:>8} {cpu:>11,.0f} {wall:>7,.0f} {cpu / reference:>6.2f}")  # fmt: skip
+              f"{shown:>8} {cpu:>11,.0f} {wall:>7,.0f} {cpu / reference:>6.2f} "
+              f"{cpu / limp:>6.2f}")  # fmt: skip
 
 
 def _timers(data: mujoco.MjData) -> dict[str, float]:
@@ -249,18 +280,71 @@ def profile(body: Body, steps: int) -> dict[str, float]:
 
 
 def profile_table(group: list[Body], steps: int) -> None:
-    profiles = {b.label: profile(b, steps) for b in group}
-    labels = list(next(iter(profiles.values())))
-    short = ["CMU", "exact", "sparse", "fast"]
-    print(f"{'µs per step':<28}" + "".join(f"{s:>9}" for s in short))
+    by_label = {b.label: b for b in group}
+    profiles = {column: profile(by_label[label], steps) for column, label in PROFILED}
+    labels = list(profiles["CMU"])
+    print(f"{'µs per step':<28}" + "".join(f"{column:>9}" for column in profiles))
     for label in labels:
-        print(f"{label:<28}" + "".join(f"{profiles[b.label][label]:>9.1f}" for b in group))
-    cmu, skel = profiles[group[0].label], profiles[group[1].label]
+        print(f"{label:<28}" + "".join(f"{p[label]:>9.1f}" for p in profiles.values()))
+    cmu, skel = profiles["CMU"], profiles["exact"]
     extra = {k: skel[k] - cmu[k] for k in labels if k != "step"}
     total = skel["step"] - cmu["step"]
     print(f"where SKEL exact's extra {total:.1f} µs per step over the CMU humanoid goes:")
     for label, value in sorted(extra.items(), key=lambda kv: -kv[1]):
         print(f"  {label:<28} {value:>7.1f} µs  ({100 * value / total:>5.1f} %)")
+
+
+def frictionless_trunk(model: mujoco.MjModel) -> None:
+    """``fast``'s contacts on ``model``: its condim-1 body geoms win over the floor."""
+    trunk = (model.geom_bodyid > 0) & (model.geom_condim == FRICTIONLESS_CONDIM)
+    model.geom_priority[trunk] = FRICTIONLESS_PRIORITY
+
+
+def _set_option(name: str, value: float) -> Callable[[mujoco.MjModel], None]:
+    return lambda model: setattr(model.opt, name, value)
+
+
+#: Section 5: (label, edit of the exact walker's compiled model).
+EXACT_VARIANTS: tuple[tuple[str, Callable[[mujoco.MjModel], None]], ...] = (
+    ("SKEL exact, iterations 3", _set_option("iterations", 3)),
+    ("SKEL exact, ls_iterations 5", _set_option("ls_iterations", 5)),
+    ("SKEL exact, tolerance 1e-6", _set_option("tolerance", 1e-6)),
+    ("SKEL exact, frictionless trunk/limbs", frictionless_trunk),
+)
+
+
+def variants_table(group: list[Body], steps: int, rounds: int) -> None:
+    """The drop table of :data:`EXACT_VARIANTS` beside the CMU humanoids and ``exact``."""
+    variants = []
+    for label, edit in EXACT_VARIANTS:
+        body = drop_body(label, skel_walker("exact"), DROP_ROOT_HEIGHT)
+        edit(body.model)
+        variants.append(body)
+    kept = [b for b in group if b.label in (CMU, CMU_LIMP, EXACT)]
+    drop_table(kept + variants, steps, rounds)
+
+
+def constraint_cost_table(group: list[Body], steps: int, rounds: int) -> None:
+    """Drop-test steps/s (thread CPU time, best of ``rounds``, interleaved) of the profiled
+    bodies with all constraints, without contacts and without any constraint."""
+    profiled = {label for _, label in PROFILED}
+    bodies_ = [b for b in group if b.label in profiled]
+    best = {(b.label, column): 0.0 for b in bodies_ for column, _ in CONSTRAINTS_OFF}
+    for _ in range(rounds):
+        for body in bodies_:
+            flags = body.model.opt.disableflags
+            for column, bits in CONSTRAINTS_OFF:
+                body.model.opt.disableflags = flags | bits
+                try:
+                    rate = drop(body, steps)[0]
+                finally:
+                    body.model.opt.disableflags = flags
+                best[body.label, column] = max(best[body.label, column], rate)
+    print(f"{'steps/s cpu (× CMU)':<38}" + "".join(f"{c:>16}" for c, _ in CONSTRAINTS_OFF))
+    reference = best[CMU, CONSTRAINTS_OFF[0][0]]
+    for body in bodies_:
+        cells = [best[body.label, column] for column, _ in CONSTRAINTS_OFF]
+        print(f"{body.label:<38}" + "".join(f"{r:>9,.0f} ({r / reference:.2f})" for r in cells))
 
 
 def environment_rates(steps: int, rounds: int) -> None:
@@ -331,7 +415,11 @@ def main() -> None:
     title = next(iter(groups))
     print(f"\n3. profile of one step (drop test, {title}, load {os.getloadavg()[0]:.2f})")
     profile_table(groups[title], args.steps)
-    print("\n4. ", end="")
+    print(f"\n4. constraint cost, drop test, {title}, best of {args.rounds}")
+    constraint_cost_table(groups[title], args.steps, args.rounds)
+    print(f"\n5. settings tried on exact, drop test, {title}, best of {args.rounds}")
+    variants_table(groups[title], args.steps, args.rounds)
+    print("\n6. ", end="")
     pose_error_table()
     print(f"\nload average {os.getloadavg()}")
 
