@@ -17,7 +17,10 @@ synthetic stand-in written to a temporary SKEL-format file, it times:
   skinning transforms body-models computed for the skin. The alignment transforms ``K_i``
   are shape-only and are handed to it precomputed, outside its time, so its full pass is a
   lower bound on what a torch full pass costs and the ratios against it are conservative;
-- body-models' numpy backend (float64): joints and skin + joints.
+- body-models' numpy backend (float64): joints and skin + joints;
+- a floor under our float64 skin: the product of B pose-feature vectors with a float64
+  corrective basis the size of ours (one row per pose feature that can be nonzero); at
+  B = 1 it reads those 28 MB from memory once, which no other work of the pass can avoid.
 
 BLAS and torch are pinned to --threads threads. The contenders of one batch size are timed
 interleaved (one call of each in turn, after a warm-up call; at least --repeats rounds, more
@@ -46,8 +49,8 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from skel2mjcf.skel.forward import SkelOutput, SkelReference
-from skel2mjcf.skel.model import model_file_candidates, write_model_file
-from skel2mjcf.skel.skeleton import DOF_RANGES
+from skel2mjcf.skel.model import NUM_SKIN_VERTS, model_file_candidates, write_model_file
+from skel2mjcf.skel.skeleton import DOF_RANGES, SMPL_CORRESP
 from skel2mjcf.skel.source import load_model
 
 #: Largest difference (m) allowed between the torch full pass (float32) and ours.
@@ -55,6 +58,10 @@ AGREEMENT_M = 1e-4
 OURS = ("joints", "skin", "full", "skin f32", "full f32")
 TORCH = ("torch joints", "torch skin", "torch full")
 NUMPY = ("bm-np joints", "bm-np skin")
+FLOOR = "basis product"
+#: Pose features the reference multiplies with its corrective basis: 9 per SMPL slot that a
+#: SKEL joint writes, the pelvis's aside.
+USED_FEATURES = 9 * len(set(SMPL_CORRESP.tolist()) - {0})
 #: (ratio column, torch contender, our contender).
 RATIOS = (
     ("torch/ours joints", "torch joints", "joints"),
@@ -229,12 +236,13 @@ def main() -> None:
         print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
               f"{args.threads} threads, numpy {np.__version__}"
               + (f", torch {torch.__version__}" if torch else ""))  # fmt: skip
-        columns = ["load before/after", *OURS, "full peak MB", "full f32 peak MB", *TORCH,
-                   "torch full - ours (m)", *NUMPY, "bm-np skin peak MB"]  # fmt: skip
+        columns = ["load before/after", *OURS, FLOOR, "full peak MB", "full f32 peak MB",
+                   *TORCH, "torch full - ours (m)", *NUMPY, "bm-np skin peak MB"]  # fmt: skip
         print("Times in ms:")
         print_header(args, columns)
         ratios = {}
         rng = np.random.default_rng(0)
+        basis = np.random.default_rng(1).normal(size=(USED_FEATURES, 3 * NUM_SKIN_VERTS))
         for batch in batches:
             poses = rng.uniform(DOF_RANGES[:, 0], DOF_RANGES[:, 1], size=(batch, 46))
             betas = rng.normal(size=(batch, 10))
@@ -245,6 +253,7 @@ def main() -> None:
                 "full": forward,
                 "skin f32": partial(forward, skeleton_mesh=False, dtype=np.float32),
                 "full f32": partial(forward, dtype=np.float32),
+                FLOOR: partial(np.matmul, np.ones((batch, USED_FEATURES)), basis),
             }
             theirs = torch_runs(path, args.gender, reference, poses, betas)
             agreement = f"{check_torch_full(theirs, forward()):.1e}" if theirs else "n/a"
@@ -253,7 +262,7 @@ def main() -> None:
             times = interleaved_seconds({**ours, **theirs, **slow}, args.repeats, args.seconds)
             load_after = os.getloadavg()[0]
             cells = [f"{load_before:.2f}/{load_after:.2f}"]
-            cells += [f"{times[k] * 1e3:.2f}" for k in OURS]
+            cells += [f"{times[k] * 1e3:.2f}" for k in (*OURS, FLOOR)]
             cells += [f"{peak_megabytes(ours[k]):.0f}" for k in ("full", "full f32")]
             cells += [f"{times[k] * 1e3:.2f}" if k in times else "n/a" for k in TORCH]
             cells.append(agreement)

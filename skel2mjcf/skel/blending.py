@@ -206,27 +206,27 @@ class BoneMeshPlan:
         batch = moves.shape[0]
         out = np.empty((batch, 3, self.num_verts), dtype=dtype)
         if self.runs:
-            composite = align[:, self.pair_align_bones]
+            composite = align.take(self.pair_align_bones, axis=1)
             if skinning is not None:
-                composite = compose(skinning[:, self.pair_pose_bones], composite)
+                composite = compose(skinning.take(self.pair_pose_bones, axis=1), composite)
             if offset is not None:
                 composite[..., 3] += offset[:, None]
             # Pair-major, so that each pair's (B·3, 4) block is one contiguous matrix.
             pair_major = np.ascontiguousarray(composite.transpose(1, 0, 2, 3), dtype=dtype)
+            blocks = pair_major.reshape(-1, batch * 3, 4)
             rows = out.reshape(batch * 3, self.num_verts)
             for start, stop, pair in self.runs:
-                block = pair_major[pair].reshape(batch * 3, 4)
-                np.matmul(block, self.template_h[:, start:stop], out=rows[:, start:stop])
+                np.matmul(blocks[pair], self.template_h[:, start:stop], out=rows[:, start:stop])
         if self.segments:
             aligned = blend_transforms(
                 self.align_weights_t,
-                align[:, self.align_bones],
+                align.take(self.align_bones, axis=1),
                 self.blended_template,
                 offset if skinning is None else None,
             )
             if skinning is not None:
                 aligned = blend_transforms(
-                    self.pose_weights_t, skinning[:, self.pose_bones], aligned, offset
+                    self.pose_weights_t, skinning.take(self.pose_bones, axis=1), aligned, offset
                 )
             first = 0
             for start, stop in self.segments:

@@ -35,9 +35,13 @@ from skel2mjcf.skel.skeleton import (
 from skel2mjcf.validation import InputError, finite_batch
 
 _EPS_ALIGN = 2.220446e-16
+_EYE3 = np.eye(3)
+#: ``v @ _SKEW_BASIS``, reshaped to (3, 3), is the cross-product matrix ``[v]×`` of ``v``.
+_SKEW_BASIS = np.cross(_EYE3[:, None, :], -_EYE3[None]).reshape(3, 9)
 _SPINE_SMALL_ANGLE = 1e-5
+_FIXED_BONE_JOINTS = list(FIXED_BONE_JOINTS)
 _PELVIS_NEWTON_STEPS = 3
-_NEXT, _PREV = [1, 2, 0], [2, 0, 1]  # cyclic successor / predecessor of each axis
+_NEXT, _PREV = np.array([1, 2, 0]), np.array([2, 0, 1])  # cyclic successor / predecessor
 #: Bytes of rest-pose skins ``v_pd`` made by one product with the corrective basis (about
 #: 150 float64 frames): large groups read the basis rarely, and bound peak memory.
 _REST_GROUP_BYTES = 24 * 2**20
@@ -55,16 +59,22 @@ _VERTEX_SCALES = (
     (23, 0, 1, 6179, 6137),
     (23, 1, 0, 5670, 5906),
 )
+_VERTEX_SCALE_JOINTS = [joint for joint, *_ in _VERTEX_SCALES]
+_VERTEX_SCALE_AXES = [bone_axis for _, bone_axis, *_ in _VERTEX_SCALES]
 _THORAX_DEPTH = (3027, 3495, 3506)  # upper back, chest front, sternum
-_SCALE_VERTICES = np.array(
-    sorted({v for *_, a, b in _VERTEX_SCALES for v in (a, b)} | set(_THORAX_DEPTH))
-)
 # Every measured ratio as (vertex 1, vertex 2, world axis): the overrides above, then the
 # thorax depths back - chest front and back - sternum.
 _SCALE_PAIRS = [(a, b, axis) for *_, axis, a, b in _VERTEX_SCALES] + [
     (_THORAX_DEPTH[0], _THORAX_DEPTH[1], 2),
     (_THORAX_DEPTH[0], _THORAX_DEPTH[2], 2),
 ]
+_LEAF_JOINTS = list(LEAF_JOINTS)
+# Later writes win: the last SKEL joint that writes each SMPL slot (skel2mjcf/SKEL_MATH.md
+# §4.7). The SMPL slots written, sorted (the first is the pelvis's, 0, which has no pose
+# features), and their joints:
+_SLOT_JOINT = {int(slot): joint for joint, slot in enumerate(SMPL_CORRESP)}
+_SMPL_SLOTS = np.array(sorted(_SLOT_JOINT))
+_SMPL_SLOT_JOINTS = np.array([_SLOT_JOINT[slot] for slot in _SMPL_SLOTS])
 
 
 def axis_angle_rotation(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
@@ -77,13 +87,26 @@ def axis_angle_rotation(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
     vec = np.asarray(angle, dtype=np.float64)[..., None] * np.asarray(axis, dtype=np.float64)
     theta = np.linalg.norm(vec, axis=-1)
     safe = np.where(theta > 0.0, theta, 1.0)
-    k = vec / safe[..., None]
-    zero = np.zeros_like(theta)
-    kx, ky, kz = k[..., 0], k[..., 1], k[..., 2]
-    cross = np.stack([zero, -kz, ky, kz, zero, -kx, -ky, kx, zero], axis=-1)
-    cross = cross.reshape(theta.shape + (3, 3))
+    cross = _skew(vec / safe[..., None])
     sin, one_minus_cos = np.sin(theta)[..., None, None], (1.0 - np.cos(theta))[..., None, None]
-    return np.eye(3) + sin * cross + one_minus_cos * (cross @ cross)
+    return _EYE3 + sin * cross + one_minus_cos * (cross @ cross)
+
+
+def _norm(x: np.ndarray, keepdims: bool = False) -> np.ndarray:
+    """Euclidean norms over the last axis: ``np.linalg.norm``'s sums, without its overhead."""
+    return np.sqrt(np.add.reduce(x * x, axis=-1, keepdims=keepdims))
+
+
+def _vectors(x: np.ndarray, y: np.ndarray, z: np.ndarray) -> np.ndarray:
+    """The vectors (..., 3) of coordinates ``x``, ``y``, ``z`` (broadcast together)."""
+    out = np.empty(np.broadcast(x, y, z).shape + (3,))
+    out[..., 0], out[..., 1], out[..., 2] = x, y, z
+    return out
+
+
+def _skew(v: np.ndarray) -> np.ndarray:
+    """The cross-product matrices ``[v]×`` (..., 3, 3) of vectors ``v`` (..., 3), exactly."""
+    return (v @ _SKEW_BASIS).reshape(v.shape[:-1] + (3, 3))
 
 
 def pelvis_rotation(pelvis_axes: np.ndarray, angles: np.ndarray) -> np.ndarray:
@@ -145,18 +168,17 @@ def align_vectors(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     NaN entries (from zero-length vectors) become 0, as in SKEL.
     """
     with np.errstate(invalid="ignore", divide="ignore"):
-        a_hat = a / np.linalg.norm(a, axis=-1, keepdims=True)
-        b_hat = b / np.linalg.norm(b, axis=-1, keepdims=True)
+        a_hat = a / _norm(a, keepdims=True)
+        b_hat = b / _norm(b, keepdims=True)
         # â×b̂ component by component (as np.cross computes it, without its overhead).
-        v = a_hat[..., _NEXT] * b_hat[..., _PREV] - a_hat[..., _PREV] * b_hat[..., _NEXT]
-        c = np.sum(a_hat * b_hat, axis=-1)
-        s = np.linalg.norm(v, axis=-1) + _EPS_ALIGN
-        zero = np.zeros_like(c)
-        vx, vy, vz = v[..., 0], v[..., 1], v[..., 2]
-        k = np.stack([zero, -vz, vy, vz, zero, -vx, -vy, vx, zero], axis=-1)
-        k = k.reshape(c.shape + (3, 3))
-        rot = np.eye(3) + k + (k @ k) * ((1.0 - c) / s**2)[..., None, None]
-    return np.nan_to_num(rot, nan=0.0)
+        a_next, a_prev = a_hat.take(_NEXT, -1), a_hat.take(_PREV, -1)
+        v = a_next * b_hat.take(_PREV, -1) - a_prev * b_hat.take(_NEXT, -1)
+        c = np.add.reduce(a_hat * b_hat, axis=-1)
+        s = _norm(v) + _EPS_ALIGN
+        k = _skew(v)
+        rot = _EYE3 + k + (k @ k) * ((1.0 - c) / s**2)[..., None, None]
+    rot[np.isnan(rot)] = 0.0
+    return rot
 
 
 def rest_bone_orientations(
@@ -171,17 +193,51 @@ def rest_bone_orientations(
     forearm sums for 16 and 21, the thorax override of ``bone_vect`` and ``Gk = I`` for
     the fixed joints. Returns (..., 24, 3, 3).
     """
-    bone_vect = local_offsets[..., children, :].copy()
-    bone_vect[..., 16, :] += bone_vect[..., 17, :]
-    bone_vect[..., 21, :] += bone_vect[..., 22, :]
-    bone_vect[..., 12, :] = bone_vect[..., 11, :]
-    osim_vect = apose_offsets[children].copy()
-    osim_vect[16] += osim_vect[17]
-    osim_vect[21] += osim_vect[22]
-    base_vect = np.einsum("jab,jb->ja", base_rot, osim_vect)
-    align = align_vectors(np.broadcast_to(base_vect, bone_vect.shape), bone_vect)
-    align[..., list(FIXED_BONE_JOINTS), :, :] = np.eye(3)
+    base_vect = _base_vectors(apose_offsets, base_rot, children)
+    return _bone_orientations(_bone_vectors(local_offsets, children), base_vect, base_rot)
+
+
+def _base_vectors(
+    apose_offsets: np.ndarray, base_rot: np.ndarray, children: np.ndarray
+) -> np.ndarray:
+    """``R_base_i·osim_vect_i`` (24, 3): the BSM bone directions that :func:`align_vectors`
+    turns onto the shaped ones."""
+    return np.einsum("jab,jb->ja", base_rot, _child_vectors(apose_offsets, children))
+
+
+def _child_vectors(offsets: np.ndarray, children: np.ndarray) -> np.ndarray:
+    """Each joint's offset to its first child (..., 24, 3), the forearms' (16, 21) summed
+    over their two bones (SKEL's ``osim_vect``, and ``bone_vect`` before its thorax
+    override). Linear in ``offsets``."""
+    vect = offsets[..., children, :]
+    vect[..., 16, :] += vect[..., 17, :]
+    vect[..., 21, :] += vect[..., 22, :]
+    return vect
+
+
+def _bone_vectors(local_offsets: np.ndarray, children: np.ndarray) -> np.ndarray:
+    """SKEL's ``bone_vect`` (..., 24, 3) of the local offsets ``J_``: the child vectors with
+    the thorax (12) taking the lumbar's (11). Linear in ``local_offsets``."""
+    vect = _child_vectors(local_offsets, children)
+    vect[..., 12, :] = vect[..., 11, :]
+    return vect
+
+
+def _bone_orientations(
+    bone_vect: np.ndarray, base_vect: np.ndarray, base_rot: np.ndarray
+) -> np.ndarray:
+    """``Rk = align(base_vect, bone_vect)·R_base`` (..., 24, 3, 3), ``Gk = I`` for the fixed
+    joints; ``base_vect`` (24, 3) are the ``R_base_i·osim_vect_i``."""
+    align = align_vectors(base_vect, bone_vect)
+    align[..., _FIXED_BONE_JOINTS, :, :] = _EYE3
     return align @ base_rot
+
+
+def _local_offsets(joints: np.ndarray, parents: np.ndarray) -> np.ndarray:
+    """``J_`` (..., 24, 3): ``J_0``, else ``J_i - J_parent(i)``. Linear in ``joints``."""
+    offsets = joints.copy()
+    offsets[..., 1:, :] -= joints[..., parents[1:], :]
+    return offsets
 
 
 def _arc(alpha: np.ndarray, length: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -200,10 +256,19 @@ def spine_offset(alpha_bend: np.ndarray, alpha_ext: np.ndarray, length: np.ndarr
     In the parent joint's frame, metres, shape (..., 3). ``C = (-x(α_b), y(α_b)+y(α_e),
     -x(α_e))`` (skel2mjcf/SKEL_MATH.md §4.5); zero at α = 0. Twist does not move the joint.
     """
-    length = np.asarray(length, dtype=np.float64)
-    xb, yb = _arc(alpha_bend, length)
-    xe, ye = _arc(alpha_ext, length)
-    return np.stack(np.broadcast_arrays(-xb, yb + ye - 2.0 * length, -xe), axis=-1)
+    alphas = np.stack(np.broadcast_arrays(alpha_bend, alpha_ext), axis=-1)
+    return _spine_offsets(alphas, np.asarray(length, dtype=np.float64))
+
+
+def _spine_offsets(alphas: np.ndarray, length: np.ndarray) -> np.ndarray:
+    """:func:`spine_offset` of the angles ``alphas`` (..., 2): (bending, extension)."""
+    x, y = _arc(alphas, length[..., None])
+    return _vectors(-x[..., 0], y[..., 0] + y[..., 1] - 2.0 * length, -x[..., 1])
+
+
+#: The sign of each scapula side in :func:`_scapula_offsets`.
+_SCAPULA_SIGNS = {"r": 1.0, "l": -1.0}
+_COS_45 = np.cos(np.pi / 4)  # = -sin(-π/4), the rest pose's terms
 
 
 def scapula_offset(
@@ -215,29 +280,39 @@ def scapula_offset(
     ``side`` is ``'r'`` or ``'l'``; ``width`` = |J19 - J14| and ``height`` = |J12 - J11|
     (metres). In the parent (thorax) frame. Upward rotation does not move the joint.
     """
+    if side not in _SCAPULA_SIGNS:
+        raise ValueError(f"scapula side must be 'r' or 'l', got {side!r}")
+    return _scapula_offsets(_SCAPULA_SIGNS[side], abduction, elevation, width, height)
 
-    def ellipsoid(ab: np.ndarray, el: np.ndarray) -> np.ndarray:
-        if side == "r":
-            x = -(width / 4.0) * np.cos(el - np.pi / 4) * np.cos(ab)
-            y = -(height / 2.0) * np.sin(el - np.pi / 4)
-            z = (width / 4.0) * np.sin(ab)
-        elif side == "l":
-            x = (width / 4.0) * np.cos(-el - np.pi / 4) * np.cos(-ab)
-            y = -(height / 2.0) * np.sin(-el - np.pi / 4)
-            z = (width / 4.0) * np.sin(-ab)
-        else:
-            raise ValueError(f"scapula side must be 'r' or 'l', got {side!r}")
-        return np.stack(np.broadcast_arrays(x, y, z), axis=-1)
 
-    abduction = np.asarray(abduction, dtype=np.float64)
-    elevation = np.asarray(elevation, dtype=np.float64)
-    return ellipsoid(abduction, elevation) - ellipsoid(np.zeros(()), np.zeros(()))
+def _scapula_offsets(
+    sign: np.ndarray | float,
+    abduction: np.ndarray,
+    elevation: np.ndarray,
+    width: np.ndarray,
+    height: np.ndarray,
+) -> np.ndarray:
+    """:func:`scapula_offset` of the sides of ``sign`` (+1 right, -1 left), broadcasting all
+    arguments: the left ellipsoid ``S_l(ab, el)`` is the right one ``S_r(-ab, -el)``
+    mirrored in x."""
+    ab = sign * np.asarray(abduction, dtype=np.float64)
+    el = sign * np.asarray(elevation, dtype=np.float64) - np.pi / 4
+    quarter = width / 4.0
+    x = quarter * (_COS_45 - np.cos(el) * np.cos(ab))
+    y = (height / 2.0) * (-_COS_45 - np.sin(el))
+    return _vectors(sign * x, y, quarter * np.sin(ab))
 
 
 #: (joint, bending DOF, extension DOF) of the three constant-curvature spine joints.
 SPINE_OFFSET_DOFS = ((11, 17, 18), (12, 20, 21), (13, 23, 24))
 #: (side, joint, abduction DOF, elevation DOF) of the two scapula joints.
 SCAPULA_OFFSET_DOFS = (("r", 14, 26, 27), ("l", 19, 36, 37))
+_SPINE_JOINTS = [joint for joint, *_ in SPINE_OFFSET_DOFS]
+_SPINE_ANGLES = np.array([dofs for _, *dofs in SPINE_OFFSET_DOFS])  # (bending, extension) per joint
+_SCAPULA_JOINTS = [joint for _, joint, *_ in SCAPULA_OFFSET_DOFS]
+#: The abduction (row 0) and elevation (row 1) DOFs of each scapula (columns).
+_SCAPULA_ANGLES = np.array([(ab, el) for _, _, ab, el in SCAPULA_OFFSET_DOFS]).T
+_SCAPULA_SIDE_SIGNS = np.array([_SCAPULA_SIGNS[side] for side, *_ in SCAPULA_OFFSET_DOFS])
 
 
 def _spine_arc_lengths(joints: np.ndarray) -> np.ndarray:
@@ -247,9 +322,7 @@ def _spine_arc_lengths(joints: np.ndarray) -> np.ndarray:
 
 def _scapula_dims(joints: np.ndarray) -> np.ndarray:
     """Scapula ellipsoid width ``|J19 - J14|`` and height ``|J12 - J11|`` (B, 2)."""
-    width = np.linalg.norm(joints[:, 19] - joints[:, 14], axis=-1)
-    height = np.linalg.norm(joints[:, 12] - joints[:, 11], axis=-1)
-    return np.stack([width, height], axis=-1)
+    return _norm(joints[:, [19, 12]] - joints[:, [14, 11]])
 
 
 def _depth_levels(parents: np.ndarray) -> list[np.ndarray]:
@@ -258,6 +331,11 @@ def _depth_levels(parents: np.ndarray) -> list[np.ndarray]:
     for i in range(1, len(parents)):
         depth[i] = depth[parents[i]] + 1
     return [np.flatnonzero(depth == d) for d in range(1, depth.max() + 1)]
+
+
+def _rows(array: np.ndarray, batch: int) -> np.ndarray:
+    """``array`` (1 or ``batch``, ...) with ``batch`` rows, the one row broadcast."""
+    return array if len(array) == batch else np.broadcast_to(array, (batch, *array.shape[1:]))
 
 
 def _homogeneous(rot: np.ndarray, trans: np.ndarray) -> np.ndarray:
@@ -336,20 +414,24 @@ class SkelReference:
         self.model = model
         self.parents = model.parents
         self.children = model.children
-        self._levels = _depth_levels(model.parents)
+        self._levels = [(joints, self.parents[joints]) for joints in _depth_levels(self.parents)]
         template = model.skin_template_v
         shapedirs = model.shapedirs
         shapedirs_t = shapedirs.transpose(2, 1, 0).reshape(NUM_BETAS, -1)
-        self._joint_template = model.J_regressor_osim @ template  # (24, 3)
-        self._joint_dirs = np.einsum("jv,vcb->bjc", model.J_regressor_osim, shapedirs)
+        # J, J_ and SKEL's bone_vect are linear in β: one product gives all three.
+        joint_template = model.J_regressor_osim @ template  # (24, 3)
+        joint_dirs = np.einsum("jv,vcb->bjc", model.J_regressor_osim, shapedirs)  # (10, 24, 3)
+        self._rest_template = self._rest_vectors(joint_template).reshape(-1)
+        self._rest_dirs = self._rest_vectors(joint_dirs).reshape(NUM_BETAS, -1)
         # SMPL slots no SKEL joint writes keep Rs = I: their features are always zero.
-        slots = sorted(set(SMPL_CORRESP.tolist()) - {0})
-        self._feature_cols = np.concatenate([np.arange(9 * (s - 1), 9 * s) for s in slots])
+        self._feature_columns = np.concatenate(
+            [np.arange(9 * (s - 1), 9 * s) for s in _SMPL_SLOTS[1:]]
+        )
         posedirs_t = model.posedirs.transpose(2, 1, 0).reshape(NUM_POSE_FEATURES, -1)
         wide = _VertexBases(
             template=np.ascontiguousarray(template.T),
             shapedirs=np.ascontiguousarray(shapedirs_t),
-            posedirs=np.ascontiguousarray(posedirs_t[self._feature_cols]),
+            posedirs=np.ascontiguousarray(posedirs_t[self._feature_columns]),
             skin_weights_t=np.ascontiguousarray(model.skin_weights.T),
             bones=BoneMeshPlan.build(
                 model.skel_template_v, model.skel_weights, model.skel_weights_rigid
@@ -357,28 +439,23 @@ class SkelReference:
         )
         # float32 copies are made on first use.
         self._bases: dict[np.dtype, _VertexBases] = {FORWARD_DTYPES[0]: wide}
-        self._apose_rot = model.apose_rel_transfo[:, :3, :3]
+        self._apose_rot_t = np.swapaxes(model.apose_rel_transfo[:, :3, :3], -1, -2)
         self._apose_trans = model.apose_rel_transfo[:, :3, 3]
         self._base_rot = model.per_joint_rot
-        self._scale_template = template[_SCALE_VERTICES]
-        self._scale_dirs = shapedirs[_SCALE_VERTICES]
-        row = {v: r for r, v in enumerate(_SCALE_VERTICES.tolist())}
-        self._scale_rows = np.array([[row[a], row[b]] for a, b, _ in _SCALE_PAIRS]).T  # (2, 9)
-        self._scale_axes = np.array([axis for *_, axis in _SCALE_PAIRS])
-        first, second = self._scale_rows
-        self._scale_rest = (
-            self._scale_template[first, self._scale_axes]
-            - self._scale_template[second, self._scale_axes]
-        )
-        self._axis_norms = np.linalg.norm(DOF_AXIS_LOCAL, axis=-1)
-        unit = DOF_AXIS_LOCAL / self._axis_norms[:, None]
-        self._axis_cross = np.cross(unit[:, None, :], -np.eye(3)[None])  # [â]× per DOF
+        self._base_vect = _base_vectors(self._apose_trans, self._base_rot, self.children)
+        self._apose_lengths = np.linalg.norm(self._apose_trans, axis=-1)
+        # The measured skin distances are linear in β: rest values (9,) and β basis (10, 9).
+        first, second, axes = (list(c) for c in zip(*_SCALE_PAIRS, strict=True))
+        self._scale_rest = template[first, axes] - template[second, axes]
+        self._scale_dirs = (shapedirs[first, axes] - shapedirs[second, axes]).T
+        # [â]× of each DOF's unit axis, and of a 47th with none (a rotation by it is I).
+        norms = np.linalg.norm(DOF_AXIS_LOCAL, axis=-1)
+        cross = _skew(DOF_AXIS_LOCAL / norms[:, None])
+        self._axis_norms = np.append(norms, 1.0)
+        self._axis_cross = np.concatenate([cross, np.zeros((1, 3, 3))])
         self._axis_cross_sq = self._axis_cross @ self._axis_cross
-        self._dof_groups = [
-            (np.array([j for j, d in enumerate(JOINT_DOFS) if len(d) == n]),
-             np.array([d for d in JOINT_DOFS if len(d) == n]))
-            for n in sorted({len(d) for d in JOINT_DOFS})
-        ]  # fmt: skip
+        # Each joint's DOFs in the order they rotate (3, 24), padded with that 47th.
+        self._joint_dof_slots = np.array([d + (NUM_DOFS,) * (3 - len(d)) for d in JOINT_DOFS]).T
 
     # ----------------------------------------------------------------------- shape only
     def _betas(self, betas: np.ndarray, batch: int | None = None) -> np.ndarray:
@@ -409,7 +486,18 @@ class SkelReference:
 
     def _rest_joints(self, betas: np.ndarray) -> np.ndarray:
         """:meth:`rest_joints` of validated (B, 10) ``betas``."""
-        return self._joint_template + np.einsum("Bb,bjc->Bjc", betas, self._joint_dirs)
+        return self._rest_vectors_of(betas)[:, 0]
+
+    def _rest_vectors(self, joints: np.ndarray) -> np.ndarray:
+        """``J``, ``J_`` and ``bone_vect`` of rest joints ``J`` (..., 24, 3) as (..., 3, 24, 3);
+        linear in ``J``."""
+        offsets = _local_offsets(joints, self.parents)
+        return np.stack([joints, offsets, _bone_vectors(offsets, self.children)], axis=-3)
+
+    def _rest_vectors_of(self, betas: np.ndarray) -> np.ndarray:
+        """:meth:`_rest_vectors` of the rest joints of validated (B, 10) ``betas``."""
+        vectors = self._rest_template + betas @ self._rest_dirs
+        return vectors.reshape(len(betas), 3, NUM_JOINTS, 3)
 
     def shape_state(self, betas: np.ndarray) -> ShapeState:
         """All shape-dependent kinematic quantities for a batch of β."""
@@ -417,12 +505,9 @@ class SkelReference:
 
     def _shape_state(self, betas: np.ndarray) -> ShapeState:
         """:meth:`shape_state` of validated (B, 10) ``betas``."""
-        joints = self._rest_joints(betas)
-        offsets = joints.copy()
-        offsets[:, 1:] -= joints[:, self.parents[1:]]
-        rk = rest_bone_orientations(offsets, self._apose_trans, self._base_rot, self.children)
-        frames = rk @ np.swapaxes(self._apose_rot, -1, -2)
-        return ShapeState(betas, joints, offsets, rk, frames)
+        joints, offsets, bone_vect = self._rest_vectors_of(betas).swapaxes(0, 1)
+        rk = _bone_orientations(bone_vect, self._base_vect, self._base_rot)
+        return ShapeState(betas, joints, offsets, rk, rk @ self._apose_rot_t)
 
     def bone_orientations(self, betas: np.ndarray) -> np.ndarray:
         """``Rk_i``, the bone orientations in the T pose (B, 24, 3, 3)."""
@@ -454,21 +539,17 @@ class SkelReference:
         return self._bone_scales(state)
 
     def _bone_scales(self, state: ShapeState) -> np.ndarray:
-        lengths = np.linalg.norm(state.local_offsets, axis=-1)  # (B, 24)
-        ratio = lengths / np.linalg.norm(self._apose_trans, axis=-1)
-        scale = ratio[:, self.children].copy()
-        scale[:, list(LEAF_JOINTS)] = 1.0
+        ratio = _norm(state.local_offsets) / self._apose_lengths  # (B, 24)
+        scale = ratio.take(self.children, axis=1)
+        scale[:, _LEAF_JOINTS] = 1.0
         scale[:, 16] = scale[:, 17]
         scale[:, 21] = scale[:, 22]
         scale[:, 12] = scale[:, 11]
         scale[:, 11] = np.abs(state.local_offsets[:, 11, 1]) / np.abs(self._apose_trans[11, 1])
         scale = np.repeat(scale[..., None], 3, axis=-1)
-        shaped = self._scale_template + np.einsum("vcb,Bb->Bvc", self._scale_dirs, state.betas)
-        (first, second), axes = self._scale_rows, self._scale_axes
-        ratios = (shaped[:, first, axes] - shaped[:, second, axes]) / self._scale_rest
+        ratios = (self._scale_rest + state.betas @ self._scale_dirs) / self._scale_rest
         count = len(_VERTEX_SCALES)
-        joints, bone_axes = np.array(_VERTEX_SCALES)[:, :2].T
-        scale[:, joints, bone_axes] = ratios[:, :count]
+        scale[:, _VERTEX_SCALE_JOINTS, _VERTEX_SCALE_AXES] = ratios[:, :count]
         scale[:, 12, 0] = np.minimum(ratios[:, count], ratios[:, count + 1])
         scale[:, 11, 0] = scale[:, 12, 0]
         return scale
@@ -490,33 +571,32 @@ class SkelReference:
     # ------------------------------------------------------------------------- posing
     def local_rotations(self, state: ShapeState, poses: np.ndarray) -> np.ndarray:
         """``R_i = M_i · Rp_i(q) · M_iᵀ`` per joint (B, 24, 3, 3) (SKEL_MATH.md §3, §4.4)."""
-        # Rodrigues with the constant axes: R = I + sin(q|a|)·K + (1 - cos(q|a|))·K².
-        angle = poses * self._axis_norms
+        # Rodrigues with the constant axes: R = I + sin(q|a|)·K + (1 - cos(q|a|))·K², for
+        # every DOF and the padding one (angle 0).
+        angle = np.concatenate([poses, np.zeros((len(poses), 1))], axis=1) * self._axis_norms
         dof_rot = (
-            np.eye(3)
+            _EYE3
             + np.sin(angle)[..., None, None] * self._axis_cross
             + (1.0 - np.cos(angle))[..., None, None] * self._axis_cross_sq
-        )  # (B, 46, 3, 3)
-        joint_rot = np.empty(poses.shape[:1] + (NUM_JOINTS, 3, 3))
-        for joints, dofs in self._dof_groups:
-            rot = dof_rot[:, dofs[:, 0]]
-            for k in range(1, dofs.shape[1]):
-                rot = dof_rot[:, dofs[:, k]] @ rot
-            joint_rot[:, joints] = rot
+        )  # (B, 47, 3, 3)
+        first, second, third = self._joint_dof_slots
+        joint_rot = dof_rot.take(third, axis=1) @ (
+            dof_rot.take(second, axis=1) @ dof_rot.take(first, axis=1)
+        )
         frames = state.joint_frames
         return frames @ joint_rot @ np.swapaxes(frames, -1, -2)
 
     def local_translations(self, state: ShapeState, poses: np.ndarray) -> np.ndarray:
         """``t_i = J_i`` plus the spine and scapula offsets (B, 24, 3), parent frame (§4.5)."""
-        trans = np.broadcast_to(state.local_offsets, poses.shape[:1] + (NUM_JOINTS, 3)).copy()
+        trans = np.empty((len(poses), NUM_JOINTS, 3))
+        trans[:] = state.local_offsets
         lengths = _spine_arc_lengths(state.rest_joints)
-        joints, bends, extensions = np.array(SPINE_OFFSET_DOFS).T
-        trans[:, joints] += spine_offset(poses[:, bends], poses[:, extensions], lengths)
+        trans[:, _SPINE_JOINTS] += _spine_offsets(poses.take(_SPINE_ANGLES, axis=1), lengths)
         dims = _scapula_dims(state.rest_joints)
-        for side, joint, abduction, elevation in SCAPULA_OFFSET_DOFS:
-            trans[:, joint] += scapula_offset(
-                side, poses[:, abduction], poses[:, elevation], dims[:, 0], dims[:, 1]
-            )
+        abductions, elevations = poses.take(_SCAPULA_ANGLES, axis=1).swapaxes(0, 1)
+        trans[:, _SCAPULA_JOINTS] += _scapula_offsets(
+            _SCAPULA_SIDE_SIGNS, abductions, elevations, dims[:, :1], dims[:, 1:]
+        )
         return trans
 
     def world_dof_axes(
@@ -554,27 +634,26 @@ class SkelReference:
 
     def global_transforms(self, rot: np.ndarray, trans: np.ndarray) -> np.ndarray:
         """Chain the local transforms: ``G_i = G_parent(i) · G_local_i`` (SKEL_MATH.md §4.6)."""
-        local = np.zeros(rot.shape[:2] + (4, 4))
-        local[..., :3, :3] = rot
-        local[..., :3, 3] = trans
+        # Joint-major (24, B, 4, 4): each level gathers and scatters whole blocks.
+        local = np.zeros((rot.shape[1], rot.shape[0], 4, 4))
+        local[..., :3, :3] = rot.swapaxes(0, 1)
+        local[..., :3, 3] = trans.swapaxes(0, 1)
         local[..., 3, 3] = 1.0
         glob = local.copy()
-        for joints in self._levels:
-            glob[:, joints] = glob[:, self.parents[joints]] @ local[:, joints]
-        return glob
+        for joints, parents in self._levels:
+            glob[joints] = glob.take(parents, axis=0) @ local.take(joints, axis=0)
+        return np.ascontiguousarray(glob.swapaxes(0, 1))
 
     def pose_features(self, rot: np.ndarray) -> np.ndarray:
         """The 207 pose-corrective features ``(Rs[1:] - I).flatten()`` (B, 207) (§4.7)."""
-        smpl_rot = np.broadcast_to(np.eye(3), rot.shape).copy()
-        # Later writes win: keep, for each SMPL slot, the last SKEL joint that writes it.
-        last = {int(slot): joint for joint, slot in enumerate(SMPL_CORRESP)}
-        slots = np.array(list(last))
-        smpl_rot[:, slots] = rot[:, [last[s] for s in slots]]
-        return (smpl_rot[:, 1:] - np.eye(3)).reshape(rot.shape[0], -1)
+        features = np.zeros((len(rot), NUM_POSE_FEATURES))
+        features[:, self._feature_columns] = self._used_features(rot)
+        return features
 
     def _used_features(self, rot: np.ndarray) -> np.ndarray:
-        """The pose features that can be nonzero (B, F), in the order of the basis rows."""
-        return self.pose_features(rot)[:, self._feature_cols]
+        """The pose features that can be nonzero (B, F), in the order of the basis rows: those
+        of the SMPL slots a SKEL joint writes, except the pelvis's (slot 0)."""
+        return (rot.take(_SMPL_SLOT_JOINTS[1:], axis=1) - _EYE3).reshape(len(rot), -1)
 
     @staticmethod
     def _corrected_soa(shaped: np.ndarray, features: np.ndarray, bases: _VertexBases) -> np.ndarray:
@@ -656,7 +735,7 @@ class SkelReference:
         speed: the kinematic chain (24 transforms per frame) is still computed in float64,
         the vertices (shape and corrective products, skinning, bone mesh) in float32, and
         every output array is float32; positions stay within 1e-5 m of float64 (at most
-        5.2e-7 m on the bundled stand-in, both genders, over 1024 poses within
+        5.3e-7 m on the bundled stand-in, both genders, over 1024 poses within
         ``DOF_RANGES``, β ~ N(0, 2²) and ``trans`` ~ N(0, 1) m); rotations within 3e-8.
         """
         dtype = forward_dtype(dtype)
@@ -667,21 +746,19 @@ class SkelReference:
         if len(betas) > 1 and np.all(betas == betas[0]):
             betas = betas[:1]  # one body shape: compute the shape-dependent part once
         if trans is not None:
-            trans = np.broadcast_to(finite_batch("trans", trans, 3, batch), (batch, 3))
+            trans = _rows(finite_batch("trans", trans, 3, batch), batch)
         state = self._shape_state(betas)
         rot = self.local_rotations(state, poses)
         glob = self.global_transforms(rot, self.local_translations(state, poses))
         glob_rot, glob_pos = glob[..., :3, :3], glob[..., :3, 3]
-        rest_joints = np.broadcast_to(state.rest_joints, (batch, NUM_JOINTS, 3))
         # A_i = G_i · Translate(-J_i): moves rest-pose points with bone i.
-        skinning = _homogeneous(
-            glob_rot, glob_pos - np.einsum("bjxy,bjy->bjx", glob_rot, rest_joints)
-        )
+        skinning = glob[..., :3, :].copy()
+        skinning[..., 3] -= (glob_rot @ state.rest_joints[..., None])[..., 0]
 
         v_shaped = skin_verts = skel_verts = None
         if skin:
             shaped = self._shaped_soa(betas, bases)
-            v_shaped = np.broadcast_to(shaped, (batch, 3, NUM_SKIN_VERTS)).transpose(0, 2, 1)
+            v_shaped = _rows(shaped, batch).transpose(0, 2, 1)
             features = self._used_features(rot) if pose_correctives else None
             skin_verts = self._skin_soa(shaped, features, skinning, bases, trans).transpose(0, 2, 1)
         if skeleton_mesh:
@@ -693,7 +770,7 @@ class SkelReference:
             joints_ori=(glob_rot @ state.bone_orientations).astype(dtype, copy=False),
             joint_transforms=glob.astype(dtype, copy=False),
             local_rotations=rot.astype(dtype, copy=False),
-            rest_joints=rest_joints.astype(dtype, copy=False),
+            rest_joints=_rows(state.rest_joints, batch).astype(dtype, copy=False),
             v_shaped=v_shaped,
             skin_verts=skin_verts,
             skel_verts=skel_verts,
