@@ -231,16 +231,21 @@ def test_gains_interpolate_the_jacobians_between_the_grid_steps(stride: int, mon
 
 
 def test_a_falling_regulator_gives_way_to_the_next() -> None:
-    """A first regulator whose feedback is far too strong fells the body; the tracker
-    computes the next one, which holds, keeps it and reports both. (0.8 s: a fall, the
-    pelvis at half its height, takes longer than the other tests' slice.)"""
+    """A first regulator whose feedback is far too strong fells the body, on interpolated
+    ``A`` and ``B`` and again with every step linearized; the tracker then computes the next
+    one (every step linearized), which holds, keeps it and reports all three. (0.8 s: a
+    fall, the pelvis at half its height, takes longer than the other tests' slice.)"""
     rash = LqrWeights(velocity=10.0, control=1e-3, hinge=1e4)
     settings = LqrSettings(weights=(rash, LqrWeights()))
     result = track(walk(), walk_body(), residual=False, duration=0.8,
                    planner=LqrPlanner(settings))  # fmt: skip
     choice = tracking_report(result)["planner_choice"]
-    assert choice["kept"] == 2 and not result.fall_step
-    assert choice["tried"][0]["held_s"] < 0.8 and choice["tried"][1]["held_s"] == 0.8
+    assert choice["kept"] == 3 and not result.fall_step
+    first, again, kept = choice["tried"]
+    assert first["steps_between_linearizations"] == settings.stride > 1
+    assert again["steps_between_linearizations"] == kept["steps_between_linearizations"] == 1
+    assert first["velocity"] == again["velocity"] == rash.velocity != kept["velocity"]
+    assert first["held_s"] < 0.8 and again["held_s"] < 0.8 and kept["held_s"] == 0.8
 
 
 def test_lqr_tracks_the_walk_without_residual() -> None:

@@ -5,10 +5,17 @@ computes the regulators of its settings' weights one at a time, in order (at mos
 held in memory, whatever the clip's length), and runs each in a closed loop of its own
 from the assisted run's first state; the first that holds the body up to the end is kept,
 else the one that held it longest. Its policy's ``choice`` says what each tried did.
+
+A regulator is first computed on ``A`` and ``B`` linearized every ``settings.stride`` steps
+and interpolated in between (:func:`~.lqr.lqr_gains`), at a fraction of the cost. Where
+that one falls, it and every regulator after it are computed again with every step
+linearized: the 10 s Hamner run is held by the second regulator linearized at every step,
+by none on interpolated ``A`` and ``B``.
 """
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass, field, replace
 
 import mujoco
@@ -49,31 +56,42 @@ class StabilizedRun:
         known = None if problem.watched is None else problem.watched.jacobians(nominal)
         self.layout, dt, tried = layout, model.opt.timestep, []
         say, report, best = problem.say, problem.progress, None
-        for index, weights in enumerate(settings.weights):
+        attempts = deque((index, weights, settings.stride)
+                         for index, weights in enumerate(settings.weights))  # fmt: skip
+        while attempts:
+            index, weights, stride = attempts.popleft()
             number = index + 1
             progress = None if report is None else (
                 lambda done, n=number: report(f"regulator {n}: linearized", done,
                                               nominal.n_steps - 1))  # fmt: skip
             self.policy = LqrPolicy(model, layout, nominal,
-                                    replace(settings, weights=(weights,)), progress,
-                                    known)  # fmt: skip
-            tried.append(self._trial(model, layout, assisted.reference.body_pos))
+                                    replace(settings, weights=(weights,), stride=stride),
+                                    progress, known)  # fmt: skip
+            held, error = self._trial(model, layout, assisted.reference.body_pos)
+            tried.append(
+                {
+                    **weights.report(),
+                    "steps_between_linearizations": stride,
+                    "held_s": round(held * dt, 4),
+                    "mean_joint_error_mm": round(error, 3),
+                }
+            )
             if say is not None:
+                every = f", every {stride} steps linearized" if stride > 1 else ""
                 say(f"regulator {number}/{len(settings.weights)} "
-                    f"({', '.join(f'{k} {v:g}' for k, v in weights.report().items())}): "
-                    f"held {tried[-1][0] * dt:.2f}/{self.n_steps * dt:.2f} s, "
-                    f"{tried[-1][1]:.1f} mm")  # fmt: skip
-            if best is None or tried[-1][0] > tried[best[0]][0]:
-                best = (index, self.policy)
-            if tried[-1][0] == self.n_steps:
+                    f"({', '.join(f'{k} {v:g}' for k, v in weights.report().items())}{every}): "
+                    f"held {held * dt:.2f}/{self.n_steps * dt:.2f} s, {error:.1f} mm")  # fmt: skip
+            if best is None or held > best[0]:
+                best = (held, len(tried), self.policy)
+            if held == self.n_steps:
                 break
-        self.policy = best[1]
-        self._choice = {
-            "kept": best[0] + 1,
-            "tried": [{**w.report(), "held_s": round(held * dt, 4), "mean_joint_error_mm":
-                       round(error, 3)} for w, (held, error) in zip(settings.weights, tried,
-                                                                  strict=False)],
-        }  # fmt: skip
+            if stride > 1:
+                # a regulator on interpolated A and B that falls: this one again and all the
+                # others with every step linearized
+                attempts = deque([(index, weights, 1)]
+                                 + [(i, w, 1) for i, w, _ in attempts])  # fmt: skip
+        self.policy = best[2]
+        self._choice = {"kept": best[1], "tried": tried}
 
     def _trial(
         self, model: mujoco.MjModel, layout: ModelLayout, reference_pos: np.ndarray
