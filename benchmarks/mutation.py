@@ -60,11 +60,14 @@ MODULES: dict[str, tuple[str, ...]] = {
         "tests/test_build_couplings.py::test_couplings_on_a_bare_tree",
     ),
     "skel2mjcf/mjcf/skin.py": ("tests/test_skin_binding.py",),
+    # The fit's unit tests run on the random test model (loaded in 0.2 s, against 3 s for
+    # the synthetic one, which each mutant would load again).
     "skel2mjcf/convert/fit.py": (
-        "tests/test_convert_fit_jacobian.py",
-        "tests/test_convert.py::test_fit_recovers_skel_poses_from_their_own_bones",
+        "tests/test_convert_fit_units.py",
+        "tests/test_convert_fit_jacobian.py::test_clipped_dofs_counts_the_frames_on_each_bound",
     ),
     "skel2mjcf/convert/postprocess.py": (
+        "tests/test_convert_postprocess_units.py",
         "tests/test_convert_floor_treadmill.py",
         "tests/test_convert.py::test_lowpass_has_zero_lag",
         "tests/test_convert.py::test_bsm_file_round_trip",
@@ -87,9 +90,11 @@ MODULES: dict[str, tuple[str, ...]] = {
         "tests/test_tracking_stance.py",
         "tests/test_tracking_stance_rules.py",
     ),
+    # The reference's stage tests build the walk's body once per process, at import, which
+    # the mutants' sessions then share (building runs no code of the reference module).
     "skel2mjcf/tracking/reference.py": (
-        "tests/test_tracking_reference.py",
-        "tests/test_tracking_stance.py",
+        "tests/test_tracking_reference_units.py",
+        "tests/test_tracking_reference.py::test_smooth_envelope_covers_a_plateau",
     ),
 }
 
@@ -165,6 +170,67 @@ def statuses(workdir: Path, module: str) -> dict[str, str]:
 
 #: Survivors whose change cannot alter a result: (regex on the mutated line, why).
 EQUIVALENT = (
+    # convert/fit.py and convert/postprocess.py, ahead of the general patterns below
+    (
+        r"world_dof_axes\(self\.betas, q, (None)?\)",
+        "without the joint transforms world_dof_axes computes the same ones again",
+    ),
+    (r"\.astype\(None\)", "astype(None) is float64"),
+    (
+        r"swapaxes\((out\.joints_ori\[:, t\.bones\]|np\.cross\(.*\)), -1, \+2\)",
+        "a 4-D array: axis +2 is axis -2",
+    ),
+    (
+        r"^self\.poses\(x, rows\), self\.betas, x\[:, -3:\], (skin=\w+,? ?)?"
+        r"(skeleton_mesh=\w+)?\)?$",
+        "joints and their frames depend neither on the skin nor on the bone meshes",
+    ),
+    (r"zip\(LUMBAR, THORAX, \)", "two tuples of three"),
+    (
+        r"free\[None\] >= dofs\[:, None\]",
+        "a DOF's own axis turns it by ω_k × ω_k = 0",
+    ),
+    (
+        r"^unit = raw \* norm$|project = \(np\.eye\(3\) \+ unit",
+        "ω_m × ω_k is perpendicular to ω_k: projecting out any multiple of ω_k leaves it",
+    ),
+    (
+        r"if len\(coarse\) >=? 2 (and|or) n >=? 2 [*/] COARSE_STRIDE:",
+        "len(coarse) > 2 exactly when n > 2·COARSE_STRIDE: either test alone decides",
+    ),
+    (r"PoseFit\((None, betas|reference, None), targets\)\.poses", "poses() reads the targets only"),
+    (
+        r"window = slice\((None, start \+ WINDOW|start, None|start \+ WINDOW)\)|"
+        r"range\(0, len\(frames\), \)",
+        "frames are independent problems: windows that overlap or run on past WINDOW "
+        "give every frame the same solution (the windows only bound the memory)",
+    ),
+    (
+        r"rows = slice\((None, start \+ _CHUNK|start, None|start \+ _CHUNK)\)",
+        "chunks that overlap or run on past _CHUNK give the same lowest points (memory only)",
+    ),
+    (r"turns = np\.zeros_like\(values, (dtype=None)?\)", "the values are floats (rad, m)"),
+    (r"zip\(usable, props, \)", "on_props gives one flag per contact: equal lengths"),
+    (
+        r"reference\.forward\(clip\.poses, clip\.frame_betas, (None, )?(clip\.trans, )?"
+        r"(skin=(None|True|False),|skeleton_mesh=False\))|skeleton_mesh=(None|True)\)|^\)  #",
+        "joints depend neither on the skin and bone meshes nor, as hip differences, on trans",
+    ),
+    (r'float\("NAN"\)', "float() reads NaN in any case"),
+    (
+        r"np\.linalg\.norm\(mean_line\) - 1e-12\)",
+        "the guard matters only for a zero motion, whose numerator is 0 either way",
+    ),
+    (
+        r"np\.clip\(cos, (None|-2\.0), 1\.0\)|np\.clip\(cos, -1\.0, (None|2\.0)\)",
+        "abs(cos) < 1 already (the 1e-12 in its denominator): the clip only guards arccos",
+    ),
+    (
+        r"- floor <= FOOT_DOWN_HEIGHT|- floor >= FOOT_DOWN_HEIGHT|"
+        r"travel_speed <= TREADMILL_TRAVEL|-foot_speed >= TREADMILL_FOOT|"
+        r"forward\) <= HEADINGS_CANCEL",
+        "differs only at a measured value exactly on the threshold",
+    ),
     (
         r"slide_adr = np\.array\(.*(dtype=None|, )\)$",
         "a list of ints makes an int array (an empty one is only zipped)",
@@ -218,6 +284,23 @@ EQUIVALENT = (
     ),
     (r"hinge_scale\[dof\] \* c\)", "one-angle drivers have c = 1"),
     (r"stacklevel=", "where a warning points, not what it says"),
+    (r"CubicSpline\(clip\.times, [\w().]+, \)\(times\)", "axis=0 is CubicSpline's default"),
+    (
+        r"seat <= STANCE_HEIGHT|lowest\(frame, start\) >= -TOE_TOLERANCE|"
+        r"flatnonzero\(heights > 0\)|lowest\(frame, middle\) <= 0",
+        "differs only at a height exactly on the bound",
+    ),
+    (
+        r"np\.clip\(hover, 0\.0, None\)",
+        "hover is set only below STANCE_HEIGHT: a standing body's lowest point is at most "
+        "its feet's, a seated one's is its seat's, both within it",
+    ),
+    (r"data\.qpos\[adr\] = angle / scale", "the toe hinges' scale is 1 (unit axes)"),
+    (r"root_offset\[:, \[0, 2, 1\]\] / \[1\.0, 1\.0, -1\.0\]", "dividing by ±1 is multiplying"),
+    (
+        r"replay\.replay\(followed\.replace\(trans=trans\), built, (None)?\)",
+        "replay compiles the body itself, whose joints are the scene's: the same states",
+    ),
 )
 
 
