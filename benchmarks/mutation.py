@@ -39,6 +39,9 @@ MODULES: dict[str, tuple[str, ...]] = {
         "tests/test_reference.py",
         "tests/test_reference_by_hand.py",
         "tests/test_reference_body_models.py",
+        # the DOF axes the fit differentiates by, and the corrective skin's vertices
+        "tests/test_convert_fit_units.py",
+        "tests/test_synthetic_correctives.py",
     ),
     "skel2mjcf/skel/blending.py": (
         "tests/test_reference_blending.py",
