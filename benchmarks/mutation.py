@@ -42,6 +42,8 @@ MODULES: dict[str, tuple[str, ...]] = {
         # the DOF axes the fit differentiates by, and the corrective skin's vertices
         "tests/test_convert_fit_units.py",
         "tests/test_synthetic_correctives.py",
+        # the float32 pass
+        "tests/test_reference_blending.py",
     ),
     "skel2mjcf/skel/blending.py": (
         "tests/test_reference_blending.py",

@@ -241,3 +241,91 @@ def test_rotation_helpers_compute_in_float64() -> None:
         pelvis_angles(axes, rotation.astype(np.float32)),
         pelvis_angles(wide_axes, rotation.astype(np.float32).astype(np.float64)),
     )
+
+
+def test_more_frames_than_one_corrective_group(random_model: SkelModel) -> None:
+    """A batch longer than one group of corrective products (152 float64 frames of a
+    6890-vertex skin) with one β and translation per frame: every frame, the first and last
+    of each group included, as when posed alone."""
+    ref = SkelReference(random_model)
+    rng = np.random.default_rng(13)
+    count = 160
+    poses, betas, trans = (
+        random_poses(rng, count),
+        rng.normal(size=(count, 10)),
+        rng.normal(size=(count, 3)),
+    )
+    out = ref.forward(poses, betas, trans, skeleton_mesh=False)
+    for b in (0, 1, 151, 152, 153, count - 1):
+        alone = ref.forward(poses[b], betas[b], trans[b : b + 1], skeleton_mesh=False)
+        np.testing.assert_allclose(out.skin_verts[b], alone.skin_verts[0], atol=1e-13)
+
+
+def test_one_shape_repeated_over_the_batch(random_model: SkelModel) -> None:
+    """The same non-zero β on every row is computed once and gives what each row alone gives."""
+    ref = SkelReference(random_model)
+    rng = np.random.default_rng(14)
+    poses, beta = random_poses(rng, 3), rng.normal(size=10)
+    out = ref.forward(poses, np.tile(beta, (3, 1)))
+    for b in range(3):
+        alone = ref.forward(poses[b], beta)
+        for key in ("joints", "rest_joints", "v_shaped", "skin_verts", "skel_verts"):
+            np.testing.assert_allclose(getattr(out, key)[b], getattr(alone, key)[0], atol=1e-13)
+
+
+def test_parts_not_asked_for_are_none(random_model: SkelModel) -> None:
+    out = SkelReference(random_model).forward(
+        np.zeros(46), np.zeros(10), skin=False, skeleton_mesh=False
+    )
+    assert out.v_shaped is None and out.skin_verts is None and out.skel_verts is None
+    assert out.joints.shape == (1, 24, 3)
+
+
+def test_world_dof_axes_per_shape(random_model: SkelModel) -> None:
+    """One β per frame: each frame's axes are its own shape's; the transforms of
+    :meth:`forward` passed in change nothing."""
+    ref = SkelReference(random_model)
+    rng = np.random.default_rng(15)
+    poses, betas = random_poses(rng, 3), rng.normal(size=(3, 10))
+    axes = ref.world_dof_axes(betas, poses)
+    given = ref.world_dof_axes(betas, poses, ref.forward(poses, betas).joint_transforms)
+    np.testing.assert_allclose(given, axes, atol=1e-14)
+    for b in range(3):
+        np.testing.assert_allclose(axes[b], ref.world_dof_axes(betas[b], poses[b])[0], atol=1e-14)
+    assert np.abs(axes[0] - axes[1]).max() > 1e-3
+
+
+def test_corrected_vertices_per_shape(random_model: SkelModel) -> None:
+    ref = SkelReference(random_model)
+    rng = np.random.default_rng(16)
+    poses, betas = random_poses(rng, 2), rng.normal(size=(2, 10))
+    both = ref.corrected_vertices(poses, betas)
+    for b in range(2):
+        np.testing.assert_allclose(
+            both[b], ref.corrected_vertices(poses[b], betas[b])[0], atol=1e-14
+        )
+
+
+_POSE_HELPERS = {
+    "world_dof_axes": lambda ref, poses, betas: ref.world_dof_axes(betas, poses),
+    "corrected_vertices": lambda ref, poses, betas: ref.corrected_vertices(poses, betas),
+}
+
+
+@pytest.mark.parametrize("helper", sorted(_POSE_HELPERS))
+@pytest.mark.parametrize(
+    ("poses", "betas", "message"),
+    [
+        (np.zeros((2, 45)), np.zeros(10), r"poses must have shape \(B, 46\)"),
+        (np.zeros((2, 46)), np.zeros((3, 10)), "betas has 3 rows but poses have 2"),
+        (np.zeros((2, 46)), np.zeros(11), r"betas must have shape"),
+    ],
+)
+def test_pose_helpers_refuse_bad_inputs(random_model, helper, poses, betas, message) -> None:
+    with pytest.raises(InputError, match=message):
+        _POSE_HELPERS[helper](SkelReference(random_model), poses, betas)
+
+
+def test_translation_rows_must_match_the_poses(random_model: SkelModel) -> None:
+    with pytest.raises(InputError, match="trans has 3 rows but poses have 2"):
+        SkelReference(random_model).forward(np.zeros((2, 46)), np.zeros(10), np.zeros((3, 3)))
