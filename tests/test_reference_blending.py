@@ -1,5 +1,6 @@
-"""The fast paths of the numpy SKEL reference: the skeleton mesh posed by gathering its
-vertices by bone, and the ``dtype=np.float32`` forward pass.
+"""The fast paths of the numpy SKEL reference: skin weights blended by vertex blocks over
+only their bones, the skeleton mesh posed by gathering its vertices by bone, and the
+``dtype=np.float32`` forward pass.
 
 Agreement of the float64 outputs with a second implementation is in
 ``test_reference_by_hand.py``; these tests pin what that comparison does not: every kind of
@@ -12,7 +13,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from skel2mjcf.skel.blending import BoneMeshPlan
+from skel2mjcf.skel.blending import BlockWeights, BoneMeshPlan, blend_transforms
 from skel2mjcf.skel.forward import SkelReference
 from skel2mjcf.skel.model import SkelModel
 from skel2mjcf.skel.skeleton import DOF_RANGES, NUM_JOINTS
@@ -35,6 +36,48 @@ def _dense_blend(weights: np.ndarray, transforms: np.ndarray, points: np.ndarray
     """``Σ_i weights[v, i] · transforms[b, i] · [points[b, v]; 1]`` (B, V, 3), the dense way."""
     per_vertex = np.einsum("vi,birc->bvrc", weights, transforms)
     return np.einsum("bvrc,bvc->bvr", per_vertex[..., :3], points) + per_vertex[..., 3]
+
+
+def _regional_weights(rng: np.random.Generator) -> np.ndarray:
+    """(500, 24) skin-like weights: four regions of consecutive vertices, each mixing two to
+    four of its own bones, then one vertex of weight on a far bone (a block must take it
+    in), and a few rows with a single weight."""
+    weights = np.zeros((500, NUM_JOINTS))
+    for first, bones in ((0, [0, 1, 2]), (150, [3, 4]), (260, [11, 12, 13, 14]), (400, [20, 21])):
+        rows = slice(first, first + 100)
+        weights[rows, bones] = rng.dirichlet(np.ones(len(bones)), size=100)
+    weights[300, 23] = 0.3  # a far bone inside the third region
+    weights[100:150, 5] = 1.0
+    weights[360:400, 7] = 1.0
+    return weights
+
+
+def test_block_weights_blend_like_dense_weights() -> None:
+    """Blocks keep every nonzero weight (and only bones that weigh on them), cover every
+    vertex once, skip most zero weights, and blend to dense LBS within round-off."""
+    rng = np.random.default_rng(4)
+    weights = _regional_weights(rng)
+    blocks = BlockWeights.build(weights.T)
+    starts = [first for first, *_ in blocks.blocks]
+    stops = [stop for _, stop, *_ in blocks.blocks]
+    assert starts[0] == 0 and stops[-1] == len(weights) and starts[1:] == stops[:-1]
+    dense = np.zeros_like(weights.T)
+    for first, stop, bones, block in blocks.blocks:
+        assert np.all(np.any(weights[first:stop, bones] != 0.0, axis=0))
+        dense[bones, first:stop] = block
+    np.testing.assert_array_equal(dense, weights.T)
+    stored = sum(block.size for *_, block in blocks.blocks)
+    assert stored < 0.3 * weights.size
+    transforms = _random_transforms(rng, 3)
+    points = rng.normal(size=(3, len(weights), 3))
+    offset = rng.normal(size=(3, 3))
+    ours = blend_transforms(blocks, transforms, points.transpose(0, 2, 1), offset)
+    expected = _dense_blend(weights, transforms, points) + offset[:, None]
+    np.testing.assert_allclose(ours.transpose(0, 2, 1), expected, atol=1e-13, rtol=0)
+    points_single = points.transpose(0, 2, 1).astype(np.float32)
+    single = blend_transforms(blocks.astype(np.float32), transforms, points_single)
+    assert single.dtype == np.float32
+    np.testing.assert_allclose(single.transpose(0, 2, 1), expected - offset[:, None], atol=1e-5)
 
 
 def _mixed_bone_mesh(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -1,4 +1,5 @@
-"""Linear blend skinning kernels of the SKEL forward function, and the plan that poses the
+"""Linear blend skinning kernels of the SKEL forward function, over blend weights stored by
+vertex blocks with only their bones (:class:`BlockWeights`), and the plan that poses the
 skeleton (bone) mesh by gathering its vertices by bone (skel2mjcf/SKEL_MATH.md §4.8, §4.9).
 
 Points are stored coordinate-major ("structure of arrays", (B, 3, V)) so that every step
@@ -19,6 +20,9 @@ _BLEND_CHUNK_BYTES = 8 * 2**20
 #: Runs of consecutive rigid bone vertices shorter than this are posed with the blended
 #: ones: one BLAS call per run costs more than gathering a few vertices.
 _MIN_RIGID_RUN = 32
+#: The fixed cost of one more weight block (one more BLAS call), in vertex-bone products:
+#: measured best for one frame and for a chunk of frames of the SKEL skin.
+_BLOCK_OVERHEAD = 500
 
 
 def chunk_frames(num_verts: int, itemsize: int) -> int:
@@ -29,8 +33,63 @@ def chunk_frames(num_verts: int, itemsize: int) -> int:
     return max(1, _BLEND_CHUNK_BYTES // (num_verts * 12 * itemsize))
 
 
+@dataclass(frozen=True)
+class BlockWeights:
+    """Blend weights (J, V) stored by contiguous vertex blocks, each over only the bones
+    that weigh on it, so that blending skips the (mostly zero) other weights.
+
+    Each vertex has weight on few of the J bones, and neighbouring vertex ids mostly share
+    them: a block's per-vertex transforms are one BLAS product with its few bones'
+    transforms. Sums of the same nonzero terms as dense blending: equal to round-off.
+    """
+
+    blocks: tuple[tuple[int, int, np.ndarray, np.ndarray], ...]  # (first, stop, bones, weights)
+    num_verts: int  # V
+
+    @classmethod
+    def build(cls, weights_t: np.ndarray) -> BlockWeights:
+        """The blocks of the transposed weights ``weights_t`` (J, V). Greedy from the first
+        vertex: a block takes in the next vertex while that costs fewer vertex-bone products
+        than starting a new block (:data:`_BLOCK_OVERHEAD` for the new BLAS call)."""
+        nonzero = weights_t != 0.0
+        # Each vertex's bones as the bits of one integer (J = 24 bones fit in int64).
+        masks = (nonzero.T * (1 << np.arange(len(weights_t)))).sum(axis=1).tolist()
+        cuts, mask, start = [0], 0, 0
+        for vertex, vertex_mask in enumerate(masks):
+            grown = mask | vertex_mask
+            extend = grown.bit_count() * (vertex + 1 - start)
+            split = mask.bit_count() * (vertex - start) + _BLOCK_OVERHEAD + vertex_mask.bit_count()
+            if extend <= split:
+                mask = grown
+            else:
+                cuts.append(vertex)
+                mask, start = vertex_mask, vertex
+        cuts.append(weights_t.shape[1])
+        blocks = []
+        for first, stop in pairwise(cuts):
+            bones = np.flatnonzero(nonzero[:, first:stop].any(axis=1))
+            blocks.append((first, stop, bones, np.ascontiguousarray(weights_t[bones, first:stop])))
+        return cls(tuple(blocks), weights_t.shape[1])
+
+    def astype(self, dtype: np.dtype) -> BlockWeights:
+        """The same blocks with their weights in ``dtype``."""
+        blocks = tuple((a, b, bones, w.astype(dtype)) for a, b, bones, w in self.blocks)
+        return BlockWeights(blocks, self.num_verts)
+
+    @property
+    def dtype(self) -> np.dtype:
+        """The float dtype of the weights."""
+        return self.blocks[0][3].dtype
+
+    def blend_rows(self, rows: np.ndarray, out: np.ndarray) -> None:
+        """``out = rows @ W`` (R, V) for ``rows`` (R, J): each block's columns from its
+        bones' columns of ``rows``."""
+        for first, stop, bones, weights in self.blocks:
+            np.matmul(rows[:, bones], weights, out=out[:, first:stop])
+
+
 def blend_chunk(
-    weights_t: np.ndarray,
+    weights: BlockWeights,
     transforms: np.ndarray,
     points: np.ndarray,
     out: np.ndarray,
@@ -38,15 +97,18 @@ def blend_chunk(
 ) -> None:
     """LBS of one small chunk of frames into ``out`` (b, 3, V), coordinate-major.
 
-    ``weights_t`` (J, V), ``transforms`` (b, J, 3, 4), ``points`` (b or 1, 3, V);
+    ``weights`` (J, V), ``transforms`` (b, J, 3, 4), ``points`` (b or 1, 3, V);
     ``offset`` (b, 3), when given, is added to every blended point (a translation applied
     after the blend, e.g. SKEL's ``trans``). The per-vertex transforms come from one BLAS
-    product; the chunk is small enough that they stay in cache for the multiply-adds.
+    product per weight block; the chunk is small enough that they stay in cache for the
+    multiply-adds.
     """
     b, num_bones = transforms.shape[:2]
     flat = transforms.reshape(b, num_bones, 12).transpose(0, 2, 1).reshape(b * 12, num_bones)
     # Row 12·f + 4·r + c of the product is entry (r, c) of frame f's per-vertex transforms.
-    per_vertex = (flat @ weights_t).reshape(b, 3, 4, -1)
+    per_vertex = np.empty((b * 12, weights.num_verts), dtype=weights.dtype)
+    weights.blend_rows(flat, per_vertex)
+    per_vertex = per_vertex.reshape(b, 3, 4, -1)
     if offset is not None:
         per_vertex[:, :, 3] += offset[:, :, None]
     np.einsum("brcv,bcv->brv", per_vertex[:, :, :3], points, out=out)
@@ -54,30 +116,30 @@ def blend_chunk(
 
 
 def blend_transforms(
-    weights_t: np.ndarray,
+    weights: BlockWeights,
     transforms: np.ndarray,
     points: np.ndarray,
     offset: np.ndarray | None = None,
 ) -> np.ndarray:
-    """Linear blend skinning: ``Σ_i weights_t[i, v] · transforms[b, i] · [points[b, :, v]; 1]``
+    """Linear blend skinning: ``Σ_i W[i, v] · transforms[b, i] · [points[b, :, v]; 1]``
     (+ ``offset[b]``) (skel2mjcf/SKEL_MATH.md §4.8, §4.9), in metres, in the frame of the
     transforms' output.
 
-    ``weights_t`` (J, V) is the transposed weight matrix, ``transforms`` (B, J, 3, 4),
-    ``points`` (B or 1, 3, V), ``offset`` None or (B, 3); returns (B, 3, V) in the dtype of
-    ``weights_t``. Frames are blended in small chunks (see :func:`blend_chunk`), which
-    bounds peak memory and keeps the work in cache.
+    ``weights`` (J, V), ``transforms`` (B, J, 3, 4), ``points`` (B or 1, 3, V), ``offset``
+    None or (B, 3); returns (B, 3, V) in the dtype of ``weights``. Frames are blended in
+    small chunks (see :func:`blend_chunk`), which bounds peak memory and keeps the work in
+    cache.
     """
     batch = transforms.shape[0]
-    num_verts = weights_t.shape[1]
-    out = np.empty((batch, 3, num_verts), dtype=weights_t.dtype)
-    transforms = transforms.astype(weights_t.dtype, copy=False)
-    chunk = chunk_frames(num_verts, weights_t.itemsize)
+    num_verts = weights.num_verts
+    out = np.empty((batch, 3, num_verts), dtype=weights.dtype)
+    transforms = transforms.astype(weights.dtype, copy=False)
+    chunk = chunk_frames(num_verts, weights.dtype.itemsize)
     for start in range(0, batch, chunk):
         stop = min(batch, start + chunk)
         pts = points[start:stop] if points.shape[0] == batch else points
         part = None if offset is None else offset[start:stop]
-        blend_chunk(weights_t, transforms[start:stop], pts, out[start:stop], part)
+        blend_chunk(weights, transforms[start:stop], pts, out[start:stop], part)
     return out
 
 
@@ -123,10 +185,8 @@ class BoneMeshPlan:
     pair_align_bones: np.ndarray  # (P,) alignment bone k of each pair
     segments: tuple[tuple[int, int], ...]  # (first vertex, stop) of the blended vertices
     blended_template: np.ndarray  # (1, 3, n) their template, m
-    align_bones: np.ndarray  # (a,) bones with an alignment weight on a blended vertex
-    align_weights_t: np.ndarray  # (a, n) those weights, transposed
-    pose_bones: np.ndarray  # (p,) bones with a pose weight on a blended vertex
-    pose_weights_t: np.ndarray  # (p, n) those weights, transposed
+    align_weights: BlockWeights  # (24, n) their alignment weights
+    pose_weights: BlockWeights  # (24, n) their pose weights
 
     @classmethod
     def build(
@@ -149,8 +209,6 @@ class BoneMeshPlan:
                 segments.append((start, stop))
         pairs = sorted({k for *_, k in runs})
         blended = _segment_ids(segments)
-        align_bones = np.flatnonzero(np.any(weights_rigid[blended] != 0.0, axis=0))
-        pose_bones = np.flatnonzero(np.any(weights[blended] != 0.0, axis=0))
         template_h = np.concatenate([template.T, np.ones((1, len(template)))])
         return cls(
             template_h=np.ascontiguousarray(template_h),
@@ -159,10 +217,8 @@ class BoneMeshPlan:
             pair_align_bones=np.array(pairs, dtype=int) % num_bones,
             segments=tuple(segments),
             blended_template=np.ascontiguousarray(template[blended].T)[None],
-            align_bones=align_bones,
-            align_weights_t=np.ascontiguousarray(weights_rigid[np.ix_(blended, align_bones)].T),
-            pose_bones=pose_bones,
-            pose_weights_t=np.ascontiguousarray(weights[np.ix_(blended, pose_bones)].T),
+            align_weights=BlockWeights.build(weights_rigid[blended].T),
+            pose_weights=BlockWeights.build(weights[blended].T),
         )
 
     def astype(self, dtype: np.dtype) -> BoneMeshPlan:
@@ -174,10 +230,8 @@ class BoneMeshPlan:
             pair_align_bones=self.pair_align_bones,
             segments=self.segments,
             blended_template=self.blended_template.astype(dtype),
-            align_bones=self.align_bones,
-            align_weights_t=self.align_weights_t.astype(dtype),
-            pose_bones=self.pose_bones,
-            pose_weights_t=self.pose_weights_t.astype(dtype),
+            align_weights=self.align_weights.astype(dtype),
+            pose_weights=self.pose_weights.astype(dtype),
         )
 
     @property
@@ -219,15 +273,13 @@ class BoneMeshPlan:
                 np.matmul(blocks[pair], self.template_h[:, start:stop], out=rows[:, start:stop])
         if self.segments:
             aligned = blend_transforms(
-                self.align_weights_t,
-                align.take(self.align_bones, axis=1),
+                self.align_weights,
+                align,
                 self.blended_template,
                 offset if skinning is None else None,
             )
             if skinning is not None:
-                aligned = blend_transforms(
-                    self.pose_weights_t, skinning.take(self.pose_bones, axis=1), aligned, offset
-                )
+                aligned = blend_transforms(self.pose_weights, skinning, aligned, offset)
             first = 0
             for start, stop in self.segments:
                 out[:, :, start:stop] = aligned[:, :, first : first + stop - start]

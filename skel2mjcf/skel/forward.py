@@ -3,8 +3,10 @@
 Implements skel2mjcf/SKEL_MATH.md §4 exactly, quirks included, in float64 (or, on request,
 with the vertices in float32) and vectorised over a batch of frames (no Python loop over
 frames). Frames and units: the SKEL world frame (Y up, the body faces +Z, its left is +X),
-metres, radians. The skeleton mesh is posed by gathering its vertices by bone
-(:class:`~skel2mjcf.skel.blending.BoneMeshPlan`), not by dense blending.
+metres, radians. The skin is blended over only the bones that weigh on each block of
+vertices (:class:`~skel2mjcf.skel.blending.BlockWeights`) and the skeleton mesh is posed by
+gathering its vertices by bone (:class:`~skel2mjcf.skel.blending.BoneMeshPlan`), not by
+dense blending.
 
 Besides :meth:`SkelReference.forward`, the shape-only quantities the MJCF builder needs
 (rest joints, bone orientations ``Rk``, per-DOF joint axes, spine arc lengths, scapula
@@ -19,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from skel2mjcf.skel.blending import BoneMeshPlan, blend_chunk, chunk_frames
+from skel2mjcf.skel.blending import BlockWeights, BoneMeshPlan, blend_chunk, chunk_frames
 from skel2mjcf.skel.model import NUM_POSE_FEATURES, NUM_SKIN_VERTS, SkelModel
 from skel2mjcf.skel.skeleton import (
     DOF_AXIS_LOCAL,
@@ -241,9 +243,13 @@ def _local_offsets(joints: np.ndarray, parents: np.ndarray) -> np.ndarray:
 
 
 def _arc(alpha: np.ndarray, length: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Constant-curvature arc end point ``(x(α), y(α))`` for arc length ``length``."""
+    """Constant-curvature arc end point ``(x(α), y(α))`` for arc length ``length``; SKEL's
+    series where ``|α| < 1e-5``."""
     alpha = np.asarray(alpha, dtype=np.float64)
     small = np.abs(alpha) < _SPINE_SMALL_ANGLE
+    if not small.any():  # the usual case: no series terms to compute
+        ratio = length / alpha
+        return ratio * (1.0 - np.cos(alpha)), ratio * np.sin(alpha)
     safe = np.where(small, 1.0, alpha)
     x = np.where(small, length * alpha / 2.0, length / safe * (1.0 - np.cos(alpha)))
     y = np.where(small, length * (1.0 - alpha**2 / 6.0), length / safe * np.sin(alpha))
@@ -310,6 +316,7 @@ SCAPULA_OFFSET_DOFS = (("r", 14, 26, 27), ("l", 19, 36, 37))
 _SPINE_JOINTS = [joint for joint, *_ in SPINE_OFFSET_DOFS]
 _SPINE_ANGLES = np.array([dofs for _, *dofs in SPINE_OFFSET_DOFS])  # (bending, extension) per joint
 _SCAPULA_JOINTS = [joint for _, joint, *_ in SCAPULA_OFFSET_DOFS]
+_OFFSET_JOINTS = _SPINE_JOINTS + _SCAPULA_JOINTS  # the joints moved by their DOFs
 #: The abduction (row 0) and elevation (row 1) DOFs of each scapula (columns).
 _SCAPULA_ANGLES = np.array([(ab, el) for _, _, ab, el in SCAPULA_OFFSET_DOFS]).T
 _SCAPULA_SIDE_SIGNS = np.array([_SCAPULA_SIGNS[side] for side, *_ in SCAPULA_OFFSET_DOFS])
@@ -362,7 +369,7 @@ class _VertexBases:
     template: np.ndarray  # (3, 6890) the skin template T, m
     shapedirs: np.ndarray  # (10, 3·6890) the shape basis
     posedirs: np.ndarray  # (F, 3·6890) the corrective basis of the used pose features
-    skin_weights_t: np.ndarray  # (24, 6890) the skin weights, transposed
+    skin_weights: BlockWeights  # (24, 6890) the skin weights
     bones: BoneMeshPlan  # the skeleton mesh
 
     def astype(self, dtype: np.dtype) -> _VertexBases:
@@ -371,7 +378,7 @@ class _VertexBases:
             template=self.template.astype(dtype),
             shapedirs=self.shapedirs.astype(dtype),
             posedirs=self.posedirs.astype(dtype),
-            skin_weights_t=self.skin_weights_t.astype(dtype),
+            skin_weights=self.skin_weights.astype(dtype),
             bones=self.bones.astype(dtype),
         )
 
@@ -432,7 +439,7 @@ class SkelReference:
             template=np.ascontiguousarray(template.T),
             shapedirs=np.ascontiguousarray(shapedirs_t),
             posedirs=np.ascontiguousarray(posedirs_t[self._feature_columns]),
-            skin_weights_t=np.ascontiguousarray(model.skin_weights.T),
+            skin_weights=BlockWeights.build(model.skin_weights.T),
             bones=BoneMeshPlan.build(
                 model.skel_template_v, model.skel_weights, model.skel_weights_rigid
             ),
@@ -591,12 +598,13 @@ class SkelReference:
         trans = np.empty((len(poses), NUM_JOINTS, 3))
         trans[:] = state.local_offsets
         lengths = _spine_arc_lengths(state.rest_joints)
-        trans[:, _SPINE_JOINTS] += _spine_offsets(poses.take(_SPINE_ANGLES, axis=1), lengths)
+        spine = _spine_offsets(poses.take(_SPINE_ANGLES, axis=1), lengths)
         dims = _scapula_dims(state.rest_joints)
         abductions, elevations = poses.take(_SCAPULA_ANGLES, axis=1).swapaxes(0, 1)
-        trans[:, _SCAPULA_JOINTS] += _scapula_offsets(
+        scapulae = _scapula_offsets(
             _SCAPULA_SIDE_SIGNS, abductions, elevations, dims[:, :1], dims[:, 1:]
         )
+        trans[:, _OFFSET_JOINTS] += np.concatenate([spine, scapulae], axis=1)
         return trans
 
     def world_dof_axes(
@@ -694,7 +702,7 @@ class SkelReference:
                 stop = min(rows.stop, start + chunk)
                 points = rest if len(rest) == 1 else rest[start - first : stop - first]
                 blend_chunk(
-                    bases.skin_weights_t,
+                    bases.skin_weights,
                     skinning[start:stop],
                     points,
                     out[start:stop],
