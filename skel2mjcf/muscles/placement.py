@@ -12,13 +12,26 @@ length of the bone (thigh, shank, foot, hip width):
     x_site(q_n) = A_skel(q_n) + s_j · W · (x_osim - A_osim)        (MuJoCo world)
 
 with ``W`` OpenSim ground → MuJoCo world (:data:`OPENSIM_TO_MUJOCO`), then expressed in the
-frame of MuJoCo body ``j`` at ``q_n``. Since SKEL's bones at ``q_n`` are the OpenSim bones
-turned by the calibration offsets, the site keeps its place on the bone at every pose and
-for every β: on a taller body the femur's points slide down the longer femur in
-proportion. ``s_j`` = SKEL segment length / OpenSim segment length; where the OpenSim model
-lacks a segment's end bodies, the leg-length ratio (:func:`leg_scale`). The patella, which
-OpenSim moves with the knee through a coupled joint, rides on the tibia (the patellar
-ligament is inextensible), anchored at the knee like the tibia.
+frame of MuJoCo body ``j`` at ``q_n``. On the tibia the map also carries the far joint,
+the ankle, onto SKEL's (:data:`FAR_JOINTS`), by a shear along the shank:
+
+    x_site(q_n) += clip(t, 0, 1) · e,   t = (x_osim - A_osim)·d / |d|²,   e = d_skel - s_j · W · d
+
+with ``d`` OpenSim's knee → ankle and ``d_skel`` SKEL's at ``q_n``. The calibration cannot
+make SKEL's shank point along OpenSim's and the knee and ankle axes agree at once (on
+Rajagopal 2016 the stand-in's shank is 6° off OpenSim's, its ankle 41 mm from where the
+knee-anchored map puts OpenSim's), so without the shear the points at the foot of the
+tibia, behind and in front of the malleoli, where the muscles crossing the ankle pass,
+would sit off the ankle by that much; with it a point near either joint keeps its offset
+from that joint.
+
+Since SKEL's bones at ``q_n`` are the OpenSim bones turned by the calibration offsets,
+the site keeps its place on the bone at every pose and for every β: on a taller body the
+femur's points slide down the longer femur in proportion. ``s_j`` = SKEL segment length /
+OpenSim segment length; where the OpenSim model lacks a segment's end bodies, the
+leg-length ratio (:func:`leg_scale`). The patella, which OpenSim moves with the knee
+through a coupled joint, rides on the tibia (the patellar ligament is inextensible),
+anchored at the knee like the tibia.
 """
 
 from __future__ import annotations
@@ -61,6 +74,11 @@ ANCHORS = _sided({
     "toes_{s}": (("talus_{s}",), ("calcn_{s}", "toes_{s}")),
     "thorax": (("lumbar_body",), ("femur_r", "humerus_r")),
 })  # fmt: skip
+#: SKEL bone → its far joint, carried onto SKEL's by a shear along the bone (module doc).
+#: Not the femur: its knee end is off by less (16 mm on Rajagopal 2016), and shearing it
+#: moves the hip muscles' insertions along the shaft, which costs more at the hip than it
+#: gains at the knee (``docs/muscles.md``).
+FAR_JOINTS = {f"tibia_{s}": f"talus_{s}" for s in SIDES}
 #: OpenSim bodies outside the conversion's correspondence → the SKEL bone they ride on.
 RIDERS = {f"patella_{s}": f"tibia_{s}" for s in SIDES}
 LEG_BONES = tuple(b for b in ANCHORS if b != "thorax")
@@ -72,7 +90,10 @@ class BodyPlacement:
 
     ``osim_anchor`` (OpenSim ground at its neutral pose) and ``anchor`` (MuJoCo world at
     SKEL's neutral pose ``q_n``) are the shared landmark, m; ``origin`` and ``rotation``
-    the MuJoCo body's frame at ``q_n``; ``scale`` the segment-length ratio ``s_j``.
+    the MuJoCo body's frame at ``q_n``; ``scale`` the segment-length ratio ``s_j``;
+    ``span`` the OpenSim segment from the anchor to the far joint (ground, m; zero when
+    the bone has no far joint) and ``span_error`` how far SKEL's far joint lies from where
+    the scaled map puts OpenSim's (MuJoCo world, m), which the shear removes.
     """
 
     body: str
@@ -81,10 +102,15 @@ class BodyPlacement:
     origin: np.ndarray
     rotation: np.ndarray
     scale: float
+    span: np.ndarray
+    span_error: np.ndarray
 
     def position(self, ground: np.ndarray) -> np.ndarray:
         """Body-frame position (3,) of an OpenSim ground point ``ground`` (neutral pose)."""
-        world = self.anchor + self.scale * OPENSIM_TO_MUJOCO @ (ground - self.osim_anchor)
+        offset = ground - self.osim_anchor
+        length_sq = float(self.span @ self.span)
+        along = np.clip(offset @ self.span / length_sq, 0.0, 1.0) if length_sq > 0 else 0.0
+        world = self.anchor + self.scale * OPENSIM_TO_MUJOCO @ offset + along * self.span_error
         return self.rotation.T @ (world - self.origin)
 
     def orientation(self, frame: np.ndarray) -> np.ndarray:
@@ -153,9 +179,14 @@ def body_placements(
             )
             skel_length = np.linalg.norm(rest[JOINT_NAMES.index(b)] - rest[JOINT_NAMES.index(a)])
             scale = float(skel_length / osim_length)
+        span, span_error = np.zeros(3), np.zeros(3)
+        far = FAR_JOINTS.get(bone)
+        if far in mapping.bodies:
+            span = osim_centre[mapping.bodies[far]] - osim_anchor
+            span_error = data.body(far).xpos - anchor - scale * OPENSIM_TO_MUJOCO @ span
         body = data.body(carrier or bone)
         out[osim_body] = BodyPlacement(
             body.name, osim_anchor, anchor, body.xpos.copy(), body.xmat.reshape(3, 3).copy(),
-            scale,
+            scale, span, span_error,
         )  # fmt: skip
     return out
