@@ -98,8 +98,9 @@ def test_flat_body_gets_no_hull_and_a_warning_naming_it(spread):
     knee = owner == 2
     points = points.copy()
     points[knee, 2] = spread * points[knee, 2]  # the tibia's points in one (near) plane
-    with pytest.warns(CollisionFitWarning, match="^tibia_r: no collision hull"):
+    with pytest.warns(CollisionFitWarning, match="^tibia_r: no collision hull") as record:
         hulls = fit_collision_geoms(points, owner, "hulls")
+    assert [w.category for w in record] == [CollisionFitWarning]  # no numpy warning besides
     assert sorted(g.joint for g in hulls) == [j for j in range(NUM_JOINTS) if j != 2]
 
 

@@ -172,12 +172,15 @@ def hull_geom(points: np.ndarray, joint: int) -> CollisionGeom | None:
     naming the body, when the points span no volume (qhull refuses them or the hull is flat).
     """
     body = JOINT_NAMES[joint]
-    try:
-        hull = trimesh.convex.convex_hull(points)
-    except QhullError as exc:
-        warnings.warn(f"{body}: no collision hull, {exc}", CollisionFitWarning, stacklevel=2)
-        return None
-    if hull.volume <= 1e-9:
+    # A flat hull's mass properties divide by its zero volume: that case is caught below.
+    with np.errstate(invalid="ignore", divide="ignore"):
+        try:
+            hull = trimesh.convex.convex_hull(points)
+        except QhullError as exc:
+            warnings.warn(f"{body}: no collision hull, {exc}", CollisionFitWarning, stacklevel=2)
+            return None
+        volume = hull.volume
+    if volume <= 1e-9:
         warnings.warn(
             f"{body}: no collision hull, its points span no volume", CollisionFitWarning,
             stacklevel=2,
