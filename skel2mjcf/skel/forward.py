@@ -247,12 +247,11 @@ def _arc(alpha: np.ndarray, length: np.ndarray) -> tuple[np.ndarray, np.ndarray]
     series where ``|α| < 1e-5``."""
     alpha = np.asarray(alpha, dtype=np.float64)
     small = np.abs(alpha) < _SPINE_SMALL_ANGLE
-    if not small.any():  # the usual case: no series terms to compute
-        ratio = length / alpha
-        return ratio * (1.0 - np.cos(alpha)), ratio * np.sin(alpha)
-    safe = np.where(small, 1.0, alpha)
-    x = np.where(small, length * alpha / 2.0, length / safe * (1.0 - np.cos(alpha)))
-    y = np.where(small, length * (1.0 - alpha**2 / 6.0), length / safe * np.sin(alpha))
+    ratio = length / np.where(small, 1.0, alpha)
+    x, y = ratio * (1.0 - np.cos(alpha)), ratio * np.sin(alpha)
+    if small.any():  # rare: the series terms replace those angles' values
+        x = np.where(small, length * alpha / 2.0, x)
+        y = np.where(small, length * (1.0 - alpha**2 / 6.0), y)
     return x, y
 
 
