@@ -6,9 +6,10 @@ import dataclasses
 
 import mujoco
 import numpy as np
+import pytest
 from tracking_fixtures import standing_clip, walk_body
 
-from skel2mjcf.tracking.consistency import ROOT_FILTER, root_filter
+from skel2mjcf.tracking.consistency import DIVERGED, ROOT_FILTER, followed_pass, root_filter
 from skel2mjcf.tracking.controller import RESIDUAL_TIME, TrackingController, capped_residual
 from skel2mjcf.tracking.layout import ModelLayout
 from skel2mjcf.tracking.reference import PLANTED_HEIGHT, reference_motion
@@ -31,6 +32,17 @@ def test_root_filter_smooths_a_speed_jump_and_keeps_a_steady_walk() -> None:
     # the change is local: within 4 widths of the jump, a few mm at most
     far = np.abs(times - 1.0) > 4 * ROOT_FILTER
     assert np.abs(offset[far]).max() < 1e-4 and np.abs(offset).max() < 0.003
+
+
+def test_the_last_pass_is_followed_unless_it_diverged() -> None:
+    assert followed_pass([7.5, 5.6, 4.4, 3.7, 3.3, 3.1]) == 5  # converging: the last
+    assert followed_pass([1.0, 0.8, 0.9, 0.8, 1.0, 0.9]) == 5  # a small rise is kept
+    # a rise past DIVERGED times the lowest: the lowest pass's, the first of equals
+    assert followed_pass([18.1, 16.1, 14.7, 20.0, 16.2, 37.8]) == 2
+    assert followed_pass([2.0, 1.0, 1.0, DIVERGED * 1.0 + 1e-9]) == 1
+    assert followed_pass([2.0]) == 0
+    with pytest.raises(ValueError):
+        followed_pass([])
 
 
 def test_planned_contacts_are_the_clips_not_the_lifted_references() -> None:

@@ -19,9 +19,12 @@ produces. Each step's residual enters clipped to
 :data:`RESIDUAL_CLIP` body weights, so the impulsive spikes at a change of support foot do
 not throw the path about, and the correction is repeated on what is left (:data:`PASSES`
 times), the followed reference rebuilt each time with the feet kept where the clip puts
-them. The vertical residual is left alone: lowering or raising the root would have to bend
-the nearly straight stance knee, where the inverse kinematics that keeps the feet is
-singular.
+them. The passes do not always converge: on a short overground walk of OpenCap subject 4
+(trunk sway) the residual went 18.1, 16.1, 14.7, 20.0, 16.2, 37.8 % BW, so the last pass's
+reference is followed only when its residual is within :data:`DIVERGED` times the lowest
+pass's; otherwise the lowest pass's is (:func:`followed_pass`). The vertical residual is
+left alone: lowering or raising the root would have to bend the nearly straight stance
+knee, where the inverse kinematics that keeps the feet is singular.
 """
 
 from __future__ import annotations
@@ -42,6 +45,21 @@ PASSES = 5
 RESIDUAL_CLIP = 0.3
 #: Width (s) of the Gaussian that low-passes the clip's horizontal root path.
 ROOT_FILTER = 0.03
+#: The last pass has diverged when its mean residual exceeds the lowest pass's this many times.
+DIVERGED = 1.25
+
+
+def followed_pass(mean_residuals: list[float]) -> int:
+    """Index of the pass whose reference is followed, given each pass's mean residual
+    (any unit, in pass order): the last one, unless it left more than :data:`DIVERGED`
+    times the lowest, then the lowest (the first of equals). A cap rather than always the
+    lowest: a small rise is noise in a chaotic tracker's input, measured in
+    docs/experiments.md."""
+    if not mean_residuals:
+        raise ValueError("no residual reduction pass was made")
+    lowest = int(np.argmin(mean_residuals))
+    diverged = mean_residuals[-1] > DIVERGED * mean_residuals[lowest]
+    return lowest if diverged else len(mean_residuals) - 1
 
 
 def root_filter(trans: np.ndarray, dt: float) -> np.ndarray:

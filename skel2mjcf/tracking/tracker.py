@@ -23,7 +23,7 @@ from skel2mjcf.mjcf.kinematic_tree import SKEL_TO_MUJOCO
 from skel2mjcf.mjcf.scene import FLOOR_NAME
 from skel2mjcf.motion.clip import MotionClip, Prop
 from skel2mjcf.skel.skeleton import FOOT_JOINTS, JOINT_NAMES
-from skel2mjcf.tracking.consistency import PASSES, root_correction, root_filter
+from skel2mjcf.tracking.consistency import PASSES, followed_pass, root_correction, root_filter
 from skel2mjcf.tracking.controller import CONTACT_GAP, Gains, TrackingController
 from skel2mjcf.tracking.falls import diverged, fallen
 from skel2mjcf.tracking.layout import ModelLayout
@@ -336,12 +336,14 @@ def track(
     weight = layout.mass * controller.gravity
 
     first_pass_done: list[float] = []  # the first pass also builds what all passes share
+    passes: list[tuple[ReferenceMotion, TrackingController, np.ndarray]] = []
 
     def reduced(done: int) -> None:
+        passes.append((reference, controller, clip_residual))
         if done == 1:
             first_pass_done.append(time.perf_counter())
         if progress is not None:
-            left = 100.0 * np.linalg.norm(clip_residual[:, :3], axis=1).mean() / weight
+            left = 100.0 * _mean_force(clip_residual) / weight
             # later passes are timed from the first one's end
             since, counted = (start, 0) if done == 1 else (first_pass_done[0], 1)
             eta = _time_left(since, done - counted, PASSES + 1 - counted)
@@ -360,6 +362,12 @@ def track(
                                           reference.n_steps)  # fmt: skip
         reference, controller, clip_residual = follow(offset)
         reduced(done + 2)
+    if passes:
+        chosen = followed_pass([_mean_force(residual) for _, _, residual in passes])
+        reference, controller, clip_residual = passes[chosen]
+        if progress is not None and chosen != len(passes) - 1:
+            progress(f"{clip.source}: the last pass diverged; following pass {chosen + 1}'s "
+                     f"reference")  # fmt: skip
     policy = None
     if planner is not None:
         steps_done = _seconds_progress(progress, clip.source, reference.dt, start)
@@ -454,3 +462,8 @@ def track(
         assisted=assisted,
         choice=None if policy is None else policy.choice,
     )
+
+
+def _mean_force(residual: np.ndarray) -> float:
+    """Mean norm (N) of the force part of a residual (T, 6)."""
+    return float(np.linalg.norm(residual[:, :3], axis=1).mean())
