@@ -3,6 +3,7 @@ linearization, and residual-free tracking of the walk around the residual-assist
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import json
 import re
@@ -55,18 +56,25 @@ def test_riccati_converges_to_the_infinite_horizon_regulator() -> None:
     np.testing.assert_allclose(feedforward, 0.0, atol=1e-12)
 
 
-def test_affine_policy_solves_the_whole_horizon_least_squares() -> None:
+@pytest.mark.parametrize("offset", [False, True])
+def test_affine_policy_solves_the_whole_horizon_least_squares(offset: bool) -> None:
     """With defects, rolling out ``δu = k + K·δx`` from a start error gives the controls of
-    the finite-horizon problem solved at once, as one stacked least-squares problem."""
+    the finite-horizon problem solved at once, as one stacked least-squares problem; also
+    with the cost measured from a target the nominal is off by ``e`` (states) and ``f``
+    (controls), the gradients of an iLQR step."""
     a, b, _ = _system(1)
     rng = np.random.default_rng(2)
     horizon, n, m = 6, 4, 2
     defects = rng.normal(size=(horizon, n))
     weights, control = np.array([2.0, 1.0, 0.3, 1.5]), 0.4
-    value = (np.diag(weights), np.zeros(n))
+    e = rng.normal(size=(horizon + 1, n)) if offset else np.zeros((horizon + 1, n))
+    f = rng.normal(size=(horizon, m)) if offset else np.zeros((horizon, m))
+    value = (np.diag(weights), weights * e[horizon])
     gains, feedforward = [None] * horizon, [None] * horizon
     for t in range(horizon - 1, -1, -1):
-        gains[t], feedforward[t], value = riccati_step(a, b, defects[t], weights, control, value)
+        gradients = (weights * e[t], control * f[t]) if offset else None
+        gains[t], feedforward[t], value = riccati_step(a, b, defects[t], weights, control,
+                                                       value, gradients)  # fmt: skip
     start = rng.normal(size=n)
     state, controls = start, []
     for t in range(horizon):
@@ -82,7 +90,8 @@ def test_affine_policy_solves_the_whole_horizon_least_squares() -> None:
     gamma = gamma.reshape(horizon * n, horizon * m)
     root_q = np.sqrt(np.tile(weights, horizon))
     lhs = np.vstack([root_q[:, None] * gamma, np.sqrt(control) * np.eye(horizon * m)])
-    rhs = np.concatenate([-root_q * free.ravel(), np.zeros(horizon * m)])
+    # with offsets: Σ |√Q·(x_t + e_t)|² + Σ |√R·(u_t + f_t)|²
+    rhs = np.concatenate([-root_q * (free + e[1:]).ravel(), -np.sqrt(control) * f.ravel()])
     expected = np.linalg.lstsq(lhs, rhs, rcond=None)[0].reshape(horizon, m)
     np.testing.assert_allclose(np.array(controls), expected, rtol=1e-8, atol=1e-10)
 
@@ -167,6 +176,24 @@ def test_gains_do_not_depend_on_the_threads(monkeypatch) -> None:
     assert done[-1] == nominal.n_steps - 1 and len(done) >= 2
 
 
+def test_a_target_moves_the_feedforward_only_when_it_differs() -> None:
+    """Measured from a target equal to the nominal, the gains are those without one, bit
+    for bit; from a target whose controls are higher, the same feedback gains (they do not
+    depend on the target) and a feed-forward that asks for more."""
+    model, _ = scene_model(walk_body())
+    layout = ModelLayout.from_model(model, walk_body().mapping)
+    nominal = _short_nominal()
+    settings = LqrSettings(weights=(LqrWeights(),))
+    ((gains, feedforward),) = lqr_gains(model, layout, nominal, settings)
+    ((same, same_feedforward),) = lqr_gains(model, layout, nominal, settings, target=nominal)
+    np.testing.assert_array_equal(same, gains)
+    np.testing.assert_array_equal(same_feedforward, feedforward)
+    higher = dataclasses.replace(nominal, ctrl=nominal.ctrl + 0.05)
+    ((moved, moved_feedforward),) = lqr_gains(model, layout, nominal, settings, target=higher)
+    np.testing.assert_array_equal(moved, gains)
+    assert np.mean(moved_feedforward - feedforward) > 0.01
+
+
 def test_linearizing_while_the_run_is_recorded_gives_the_same_gains() -> None:
     """The ``A`` and ``B`` that :class:`RunLinearizer` computes beside the assisted run are
     those of linearizing its steps afterwards, bit for bit, for the steps of the grid only;
@@ -248,6 +275,27 @@ def test_a_falling_regulator_gives_way_to_the_next() -> None:
     assert first["held_s"] < 0.8 and again["held_s"] < 0.8 and kept["held_s"] == 0.8
 
 
+def test_a_regulator_that_falls_is_refined() -> None:
+    """When every regulator falls, iLQR steps around the one that held longest follow: its
+    own run joined to the assisted run where it strayed, linearized again with the cost
+    measured from the assisted run. On the walk with only a far too strong regulator (it
+    falls at 0.67 s), the first step holds the body to the end, and the tracker's run is
+    the refined regulator's."""
+    rash = LqrWeights(velocity=10.0, control=1e-3, hinge=1e4)
+    result = track(walk(), walk_body(), residual=False, duration=0.8,
+                   planner=LqrPlanner(LqrSettings(weights=(rash,))))  # fmt: skip
+    choice = tracking_report(result)["planner_choice"]
+    held = max(tried["held_s"] for tried in choice["tried"])
+    first = choice["refinements"][0]
+    assert held < 0.8 and first["kept"] and first["held_s"] == 0.8
+    assert 0.0 < first["joined_at_s"] < held
+    assert [r["kept"] for r in choice["refinements"]][:-1] == [True] * (
+        len(choice["refinements"]) - 1
+    )
+    report = tracking_report(result)
+    assert not report["fell"] and report["seconds_tracked"] == pytest.approx(0.8, abs=1e-9)
+
+
 def test_lqr_tracks_the_walk_without_residual() -> None:
     """No external force, no fall, the floor carries the body, and the error stays near the
     assisted run's (the feedback holds the body close to it)."""
@@ -263,8 +311,8 @@ def test_lqr_tracks_the_walk_without_residual() -> None:
     assert "time-varying LQR around the residual-assisted run" in report["controller"]
     assert assisted["residual_assistance"] and assisted["residual_force_mean_pct_bw"] > 0.5
     assert report["assisted_run"]["mean_joint_error_mm"] == assisted["mean_joint_error_mm"]
-    # the first regulator holds the walk, so no other is computed
-    assert report["planner_choice"]["kept"] == 1
+    # the first regulator holds the walk, so no other is computed, nor refined
+    assert report["planner_choice"]["kept"] == 1 and report["planner_choice"]["refinements"] == []
     (tried,) = report["planner_choice"]["tried"]
     assert tried["held_s"] == SLICE and tried["velocity"] == DEFAULT_WEIGHTS[0].velocity
 

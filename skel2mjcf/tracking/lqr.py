@@ -272,6 +272,7 @@ def lqr_gains(
     settings: LqrSettings,
     progress: Callable[[int], None] | None = None,
     known: dict[int, tuple[np.ndarray, np.ndarray]] | None = None,
+    target: Nominal | None = None,
 ) -> list[tuple[np.ndarray, np.ndarray]]:
     """For each set of weights of ``settings`` (in order), the feedback gains ``K``
     (T-1, nu, 2nv) float32 and feed-forward changes ``k`` (T-1, nu) of every step of
@@ -281,13 +282,18 @@ def lqr_gains(
     its own. Each block of steps is shared out over ``settings.threads`` threads (MuJoCo
     releases the GIL), Jacobians and defects alike, the next block while this one's
     Riccati steps run, so two blocks' Jacobians are held at most. ``known``: ``A`` and ``B``
-    of grid steps computed before (:class:`RunLinearizer`), not computed again."""
+    of grid steps computed before (:class:`RunLinearizer`), not computed again.
+    ``target``: a run of the same steps that the cost is measured from, when it is not
+    ``nominal`` itself (an iLQR step: the stage costs gain the linear terms of
+    :func:`riccati_step`)."""
     known = known or {}
     steps = nominal.n_steps - 1
     out = [(np.zeros((steps, model.nu, 2 * model.nv), dtype=np.float32),
             np.zeros((steps, model.nu))) for _ in settings.weights]  # fmt: skip
     weights = [w.state_weights(layout) for w in settings.weights]
-    values = [(np.diag(w), np.zeros(2 * model.nv)) for w in weights]
+    offsets = None if target is None else target_offsets(model, nominal, target)
+    values = [(np.diag(w), np.zeros(2 * model.nv) if offsets is None else w * offsets[0][-1])
+              for w in weights]  # fmt: skip
     threads = settings.threads
     datas = [mujoco.MjData(model) for _ in range(threads)]
     grid = linearization_grid(steps, settings.stride)
@@ -330,8 +336,10 @@ def lqr_gains(
                 a, b = _interpolated(jacobians, grid, i)
                 defect = done[("defect", i)]
                 for j, cost in enumerate(settings.weights):
+                    gradients = None if offsets is None else (
+                        weights[j] * offsets[0][i], cost.control * offsets[1][i])  # fmt: skip
                     gain, out[j][1][i], values[j] = riccati_step(
-                        a, b, defect, weights[j], cost.control, values[j])  # fmt: skip
+                        a, b, defect, weights[j], cost.control, values[j], gradients)  # fmt: skip
                     out[j][0][i] = gain
             needed = highs[k + 1] if k + 1 < len(blocks) else -1
             for g in [g for g in jacobians if g > needed]:
@@ -339,6 +347,17 @@ def lqr_gains(
             if progress is not None:
                 progress(steps - start)
     return out
+
+
+def target_offsets(
+    model: mujoco.MjModel, nominal: Nominal, target: Nominal
+) -> tuple[np.ndarray, np.ndarray]:
+    """How far each step of ``nominal`` is from ``target`` (same length): the state
+    ``x ⊖ x_target`` (T, 2nv), tangent space, and the controls (T, nu)."""
+    states = np.array([state_difference(model, nominal.qpos[i], nominal.qvel[i],
+                                        target.qpos[i], target.qvel[i])
+                       for i in range(nominal.n_steps)])  # fmt: skip
+    return states, nominal.ctrl - target.ctrl
 
 
 def _interpolated(
@@ -357,7 +376,8 @@ def _interpolated(
 
 class LqrPolicy:
     """The closed-loop motor controls around ``nominal`` (module docstring, item 4) of the
-    regulator of the first of ``settings.weights``."""
+    regulator of the first of ``settings.weights``; ``target``: the run its cost is
+    measured from when that is not ``nominal`` (:func:`lqr_gains`)."""
 
     def __init__(
         self,
@@ -367,11 +387,12 @@ class LqrPolicy:
         settings: LqrSettings,
         progress: Callable[[int], None] | None = None,
         known: dict[int, tuple[np.ndarray, np.ndarray]] | None = None,
+        target: Nominal | None = None,
     ) -> None:
         self.model, self.nominal = model, nominal
         first = replace(settings, weights=settings.weights[:1])
         self.gains, self.feedforward = lqr_gains(model, layout, nominal, first, progress,
-                                                 known)[0]  # fmt: skip
+                                                 known, target)[0]  # fmt: skip
 
     @property
     def n_steps(self) -> int:

@@ -11,12 +11,25 @@ and interpolated in between (:func:`~.lqr.lqr_gains`), at a fraction of the cost
 that one falls, it and every regulator after it are computed again with every step
 linearized: the 10 s Hamner run is held by the second regulator linearized at every step,
 by none on interpolated ``A`` and ``B``.
+
+Where every regulator falls, the one that held longest is refined by iLQR steps
+(:data:`REFINEMENTS` at most, each one more linearization of the clip; Li & Todorov 2004,
+as in :mod:`.lqr`): its own closed-loop run, residual-free and so without defects, becomes
+the nominal up to where it strayed from the assisted run (:data:`STRAYED`; else
+:data:`BEFORE_FALL` steps before its fall), the assisted run after that, and the cost
+stays measured from the assisted run (the ``target`` of :func:`~.lqr.lqr_gains`). A
+refinement is kept when its regulator holds longer, or as long with a smaller error; the
+steps stop at the first that is not. The policy's ``choice`` lists each refinement: where
+it joined, how long it held, its error and whether it was kept. OpenCap subject 4's
+asymmetric sit-to-stand, whose regulators all fall by 1.64 s, holds its first 3 s after
+one (docs/corpus.md).
 """
 
 from __future__ import annotations
 
 from collections import deque
 from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
@@ -25,6 +38,47 @@ from skel2mjcf.tracking.falls import diverged, fallen
 from skel2mjcf.tracking.layout import ModelLayout
 from skel2mjcf.tracking.lqr import LqrPolicy, LqrSettings, Nominal, RunLinearizer
 from skel2mjcf.tracking.planner import TrackingProblem
+
+if TYPE_CHECKING:
+    from skel2mjcf.tracking.tracker import TrackingResult
+
+#: iLQR steps at most after every regulator fell.
+REFINEMENTS = 3
+#: The closed loop has strayed from the assisted run where its bodies are this far (m) from
+#: the run's, on average.
+STRAYED = 0.03
+#: Where a run that fell never strayed, its refinement joins the assisted run this many
+#: steps before the fall.
+BEFORE_FALL = 50
+
+
+@dataclass(frozen=True)
+class ClosedLoopRun:
+    """A regulator's closed loop from the nominal's first state: ``held`` the steps before
+    the body fell (or the policy's steps), ``error`` the mean joint position error (mm)
+    against the reference over them, and per step up to there the state ``qpos``,
+    ``qvel``, the motor controls ``ctrl`` set and the ``deviation`` (m), the mean distance
+    of the bodies from the nominal run's (inf after ``held``)."""
+
+    held: int
+    error: float
+    qpos: np.ndarray
+    qvel: np.ndarray
+    ctrl: np.ndarray
+    deviation: np.ndarray
+
+    def joined(self, nominal: Nominal) -> tuple[Nominal, int]:
+        """This run as the nominal up to where it strayed (see the module docstring),
+        ``nominal`` after that, and the step where the two join."""
+        strayed = np.flatnonzero(self.deviation[: self.held] > STRAYED)
+        join = int(strayed[0]) if strayed.size else self.held - BEFORE_FALL
+        join = min(max(join, 1), self.held)
+        return Nominal(
+            np.concatenate([self.qpos[:join], nominal.qpos[join:]]),
+            np.concatenate([self.qvel[:join], nominal.qvel[join:]]),
+            np.concatenate([self.ctrl[:join], nominal.ctrl[join:]]),
+            np.concatenate([np.zeros_like(nominal.applied[:join]), nominal.applied[join:]]),
+        ), join
 
 
 @dataclass(frozen=True)
@@ -67,7 +121,8 @@ class StabilizedRun:
             self.policy = LqrPolicy(model, layout, nominal,
                                     replace(settings, weights=(weights,), stride=stride),
                                     progress, known)  # fmt: skip
-            held, error = self._trial(model, layout, assisted.reference.body_pos)
+            run = self._trial(model, layout, assisted)
+            held, error = run.held, run.error
             tried.append(
                 {
                     **weights.report(),
@@ -81,8 +136,8 @@ class StabilizedRun:
                 say(f"regulator {number}/{len(settings.weights)} "
                     f"({', '.join(f'{k} {v:g}' for k, v in weights.report().items())}{every}): "
                     f"held {held * dt:.2f}/{self.n_steps * dt:.2f} s, {error:.1f} mm")  # fmt: skip
-            if best is None or held > best[0]:
-                best = (held, len(tried), self.policy)
+            if best is None or held > best[0].held:
+                best = (run, len(tried), self.policy, weights)
             if held == self.n_steps:
                 break
             if stride > 1:
@@ -90,27 +145,58 @@ class StabilizedRun:
                 # others with every step linearized
                 attempts = deque([(index, weights, 1)]
                                  + [(i, w, 1) for i, w, _ in attempts])  # fmt: skip
-        self.policy = best[2]
-        self._choice = {"kept": best[1], "tried": tried}
+        run, kept, self.policy, weights = best
+        refinements: list[dict] = []
+        refined = replace(settings, weights=(weights,), stride=1)
+        for number in range(1, REFINEMENTS + 1 if run.held < self.n_steps else 0):
+            joined, join = run.joined(nominal)
+            progress = None if report is None else (
+                lambda done, n=number: report(f"refinement {n}: linearized", done,
+                                              nominal.n_steps - 1))  # fmt: skip
+            before, self.policy = self.policy, LqrPolicy(model, layout, joined, refined,
+                                                         progress, target=nominal)  # fmt: skip
+            trial = self._trial(model, layout, assisted)
+            refinements.append({"joined_at_s": round(join * dt, 4),
+                                "held_s": round(trial.held * dt, 4),
+                                "mean_joint_error_mm": round(trial.error, 3)})  # fmt: skip
+            if say is not None:
+                say(f"refinement {number}/{REFINEMENTS} (its run up to {join * dt:.2f} s): "
+                    f"held {trial.held * dt:.2f}/{self.n_steps * dt:.2f} s, "
+                    f"{trial.error:.1f} mm")  # fmt: skip
+            better = trial.held > run.held or (trial.held == run.held and trial.error < run.error)
+            refinements[-1]["kept"] = better
+            if not better:
+                self.policy = before
+                break
+            run = trial
+        self._choice = {"kept": kept, "tried": tried, "refinements": refinements}
 
     def _trial(
-        self, model: mujoco.MjModel, layout: ModelLayout, reference_pos: np.ndarray
-    ) -> tuple[int, float]:
-        """The steps the current regulator runs from the nominal's first state before the
-        body falls or the simulation diverges (:attr:`n_steps`: neither), and the mean joint
-        position error (mm) against ``reference_pos`` (T, 24, 3) over those steps."""
+        self, model: mujoco.MjModel, layout: ModelLayout, assisted: TrackingResult
+    ) -> ClosedLoopRun:
+        """The current regulator's closed loop from the nominal's first state, until the
+        body falls or the simulation diverges; the joint error is against the ``assisted``
+        run's reference, the deviation against its bodies."""
         data = mujoco.MjData(model)
         data.qpos[:], data.qvel[:] = self.policy.nominal.qpos[0], self.policy.nominal.qvel[0]
-        total = 0.0
-        for i in range(self.n_steps):
+        n, total = self.n_steps, 0.0
+        qpos, qvel = np.zeros((n, model.nq)), np.zeros((n, model.nv))
+        ctrl, deviation = np.zeros((n, model.nu)), np.full(n, np.inf)
+        reference_pos = assisted.reference.body_pos
+        held = n
+        for i in range(n):
             mujoco.mj_step1(model, data)
             body = data.xpos[layout.body_ids]
             if diverged(data) or fallen(body, reference_pos[i]):
-                return i, 1000.0 * total / max(i, 1)
+                held = i
+                break
             total += float(np.linalg.norm(body - reference_pos[i], axis=1).mean())
+            deviation[i] = np.linalg.norm(body - assisted.body_pos[i], axis=1).mean()
+            qpos[i], qvel[i] = data.qpos, data.qvel
             self(data, i)
+            ctrl[i] = data.ctrl
             mujoco.mj_step2(model, data)
-        return self.n_steps, 1000.0 * total / max(self.n_steps, 1)
+        return ClosedLoopRun(held, 1000.0 * total / max(held, 1), qpos, qvel, ctrl, deviation)
 
     @property
     def n_steps(self) -> int:
