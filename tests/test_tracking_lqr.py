@@ -278,9 +278,10 @@ def test_a_falling_regulator_gives_way_to_the_next() -> None:
 def test_a_regulator_that_falls_is_refined() -> None:
     """When every regulator falls, iLQR steps around the one that held longest follow: its
     own run joined to the assisted run where it strayed, linearized again with the cost
-    measured from the assisted run. On the walk with only a far too strong regulator (it
-    falls at 0.67 s), the first step holds the body to the end, and the tracker's run is
-    the refined regulator's."""
+    measured from the assisted run; each kept step holds longer or errs less than the one
+    before. On the walk with only a far too strong regulator (it falls at 0.67 s), the
+    first step holds the body to the end, and the tracker's run is the refined
+    regulator's."""
     rash = LqrWeights(velocity=10.0, control=1e-3, hinge=1e4)
     result = track(walk(), walk_body(), residual=False, duration=0.8,
                    planner=LqrPlanner(LqrSettings(weights=(rash,))))  # fmt: skip
@@ -289,9 +290,10 @@ def test_a_regulator_that_falls_is_refined() -> None:
     first = choice["refinements"][0]
     assert held < 0.8 and first["kept"] and first["held_s"] == 0.8
     assert 0.0 < first["joined_at_s"] < held
-    assert [r["kept"] for r in choice["refinements"]][:-1] == [True] * (
-        len(choice["refinements"]) - 1
-    )
+    kept = [r for r in choice["refinements"] if r["kept"]]
+    assert choice["refinements"][: len(kept)] == kept  # the steps stop at one not kept
+    errors = [r["mean_joint_error_mm"] for r in kept]
+    assert errors == sorted(errors, reverse=True) and all(r["held_s"] == 0.8 for r in kept)
     report = tracking_report(result)
     assert not report["fell"] and report["seconds_tracked"] == pytest.approx(0.8, abs=1e-9)
 

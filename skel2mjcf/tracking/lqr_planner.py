@@ -12,17 +12,19 @@ that one falls, it and every regulator after it are computed again with every st
 linearized: the 10 s Hamner run is held by the second regulator linearized at every step,
 by none on interpolated ``A`` and ``B``.
 
-Where every regulator falls, the one that held longest is refined by iLQR steps
+Where the kept regulator fell, or held but strayed from the assisted run (its bodies
+:data:`STRAYED` from the run's on average somewhere), it is refined by iLQR steps
 (:data:`REFINEMENTS` at most, each one more linearization of the clip; Li & Todorov 2004,
-as in :mod:`.lqr`): its own closed-loop run, residual-free and so without defects, becomes
-the nominal up to where it strayed from the assisted run (:data:`STRAYED`; else
-:data:`BEFORE_FALL` steps before its fall), the assisted run after that, and the cost
-stays measured from the assisted run (the ``target`` of :func:`~.lqr.lqr_gains`). A
-refinement is kept when its regulator holds longer, or as long with a smaller error; the
-steps stop at the first that is not. The policy's ``choice`` lists each refinement: where
-it joined, how long it held, its error and whether it was kept. OpenCap subject 4's
-asymmetric sit-to-stand, whose regulators all fall by 1.64 s, holds its first 3 s after
-one (docs/corpus.md).
+as in :mod:`.lqr`). Its own closed-loop run, residual-free and so without defects, becomes
+the nominal: all of it where it held, else up to where it strayed (or :data:`BEFORE_FALL`
+steps before its fall) and the assisted run after that; the cost stays measured from the
+assisted run (the ``target`` of :func:`~.lqr.lqr_gains`). The new feed-forward is tried at
+the :data:`LINE_STEPS` fractions in turn (a line search); a refinement is kept at the
+first that holds longer, or as long with a smaller error, and the steps stop at one that
+none does. The policy's ``choice`` lists each refinement: where it joined, its step, how
+long it held, its error and whether it was kept. OpenCap subject 4's asymmetric
+sit-to-stand, whose regulators all fall by 1.64 s, holds its first 3 s after one step
+(68.5 mm) and comes to 49.2 mm after three (docs/corpus.md).
 """
 
 from __future__ import annotations
@@ -42,8 +44,10 @@ from skel2mjcf.tracking.planner import TrackingProblem
 if TYPE_CHECKING:
     from skel2mjcf.tracking.tracker import TrackingResult
 
-#: iLQR steps at most after every regulator fell.
+#: iLQR steps at most after the kept regulator fell or strayed, and the steps of the line
+#: search on each one's feed-forward.
 REFINEMENTS = 3
+LINE_STEPS = (1.0, 0.5, 0.25, 0.1)
 #: The closed loop has strayed from the assisted run where its bodies are this far (m) from
 #: the run's, on average.
 STRAYED = 0.03
@@ -67,12 +71,20 @@ class ClosedLoopRun:
     ctrl: np.ndarray
     deviation: np.ndarray
 
+    @property
+    def strayed(self) -> bool:
+        """Whether it fell or strayed from the nominal run (:data:`STRAYED`)."""
+        return self.held < len(self.deviation) or bool(np.max(self.deviation) > STRAYED)
+
     def joined(self, nominal: Nominal) -> tuple[Nominal, int]:
-        """This run as the nominal up to where it strayed (see the module docstring),
-        ``nominal`` after that, and the step where the two join."""
-        strayed = np.flatnonzero(self.deviation[: self.held] > STRAYED)
-        join = int(strayed[0]) if strayed.size else self.held - BEFORE_FALL
-        join = min(max(join, 1), self.held)
+        """This run as the nominal up to where it strayed, all of it where it held (see
+        the module docstring), ``nominal`` after that, and the step where the two join."""
+        if self.held == len(self.deviation):
+            join = self.held  # it held: all of it
+        else:
+            strayed = np.flatnonzero(self.deviation[: self.held] > STRAYED)
+            join = int(strayed[0]) if strayed.size else self.held - BEFORE_FALL
+            join = min(max(join, 1), self.held)
         return Nominal(
             np.concatenate([self.qpos[:join], nominal.qpos[join:]]),
             np.concatenate([self.qvel[:join], nominal.qvel[join:]]),
@@ -148,23 +160,29 @@ class StabilizedRun:
         run, kept, self.policy, weights = best
         refinements: list[dict] = []
         refined = replace(settings, weights=(weights,), stride=1)
-        for number in range(1, REFINEMENTS + 1 if run.held < self.n_steps else 0):
+        for number in range(1, REFINEMENTS + 1 if run.strayed else 0):
             joined, join = run.joined(nominal)
             progress = None if report is None else (
                 lambda done, n=number: report(f"refinement {n}: linearized", done,
                                               nominal.n_steps - 1))  # fmt: skip
             before, self.policy = self.policy, LqrPolicy(model, layout, joined, refined,
                                                          progress, target=nominal)  # fmt: skip
-            trial = self._trial(model, layout, assisted)
-            refinements.append({"joined_at_s": round(join * dt, 4),
+            feedforward = self.policy.feedforward
+            for step in LINE_STEPS:
+                self.policy.feedforward = step * feedforward
+                trial = self._trial(model, layout, assisted)
+                better = trial.held > run.held or (
+                    trial.held == run.held and trial.error < run.error)  # fmt: skip
+                if better:
+                    break
+            refinements.append({"joined_at_s": round(join * dt, 4), "step": step,
                                 "held_s": round(trial.held * dt, 4),
-                                "mean_joint_error_mm": round(trial.error, 3)})  # fmt: skip
+                                "mean_joint_error_mm": round(trial.error, 3),
+                                "kept": better})  # fmt: skip
             if say is not None:
-                say(f"refinement {number}/{REFINEMENTS} (its run up to {join * dt:.2f} s): "
-                    f"held {trial.held * dt:.2f}/{self.n_steps * dt:.2f} s, "
-                    f"{trial.error:.1f} mm")  # fmt: skip
-            better = trial.held > run.held or (trial.held == run.held and trial.error < run.error)
-            refinements[-1]["kept"] = better
+                say(f"refinement {number}/{REFINEMENTS} (its run up to {join * dt:.2f} s, "
+                    f"step {step:g}): held {trial.held * dt:.2f}/{self.n_steps * dt:.2f} s, "
+                    f"{trial.error:.1f} mm" + ("" if better else ", not kept"))  # fmt: skip
             if not better:
                 self.policy = before
                 break
