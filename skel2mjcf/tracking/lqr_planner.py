@@ -62,7 +62,7 @@ class ClosedLoopRun:
     the body fell (or the policy's steps), ``error`` the mean joint position error (mm)
     against the reference over them, and per step up to there the state ``qpos``,
     ``qvel``, the motor controls ``ctrl`` set and the ``deviation`` (m), the mean distance
-    of the bodies from the nominal run's (inf after ``held``)."""
+    of the bodies from the assisted run's (inf after ``held``)."""
 
     held: int
     error: float
@@ -73,7 +73,7 @@ class ClosedLoopRun:
 
     @property
     def strayed(self) -> bool:
-        """Whether it fell or strayed from the nominal run (:data:`STRAYED`)."""
+        """Whether it fell or strayed from the assisted run (:data:`STRAYED`)."""
         return self.held < len(self.deviation) or bool(np.max(self.deviation) > STRAYED)
 
     def joined(self, nominal: Nominal) -> tuple[Nominal, int]:
