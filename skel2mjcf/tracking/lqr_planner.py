@@ -30,6 +30,7 @@ sit-to-stand, whose regulators all fall by 1.64 s, holds its first 3 s after one
 from __future__ import annotations
 
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING
 
@@ -111,6 +112,16 @@ class LqrPlanner:
         return RunLinearizer(model, self.settings) if self.settings.threads > 1 else None
 
 
+def _linearized(
+    report: Callable[[str, int, int], None] | None, what: str, nominal: Nominal
+) -> Callable[[int], None] | None:
+    """The step-count callback of one linearization of ``nominal``: ``report`` says
+    "``what``: linearized" with the steps done (None without ``report``)."""
+    if report is None:
+        return None
+    return lambda done: report(f"{what}: linearized", done, nominal.n_steps - 1)
+
+
 class StabilizedRun:
     """Drives the motors by the kept regulator (see the module docstring); nothing but the
     motors acts on the body."""
@@ -127,12 +138,10 @@ class StabilizedRun:
         while attempts:
             index, weights, stride = attempts.popleft()
             number = index + 1
-            progress = None if report is None else (
-                lambda done, n=number: report(f"regulator {n}: linearized", done,
-                                              nominal.n_steps - 1))  # fmt: skip
             self.policy = LqrPolicy(model, layout, nominal,
                                     replace(settings, weights=(weights,), stride=stride),
-                                    progress, known)  # fmt: skip
+                                    _linearized(report, f"regulator {number}", nominal),
+                                    known)  # fmt: skip
             run = self._trial(model, layout, assisted)
             held, error = run.held, run.error
             tried.append(
@@ -162,9 +171,7 @@ class StabilizedRun:
         refined = replace(settings, weights=(weights,), stride=1)
         for number in range(1, REFINEMENTS + 1 if run.strayed else 0):
             joined, join = run.joined(nominal)
-            progress = None if report is None else (
-                lambda done, n=number: report(f"refinement {n}: linearized", done,
-                                              nominal.n_steps - 1))  # fmt: skip
+            progress = _linearized(report, f"refinement {number}", nominal)
             before, self.policy = self.policy, LqrPolicy(model, layout, joined, refined,
                                                          progress, target=nominal)  # fmt: skip
             feedforward = self.policy.feedforward

@@ -336,14 +336,20 @@ def track(
     weight = layout.mass * controller.gravity
 
     first_pass_done: list[float] = []  # the first pass also builds what all passes share
-    passes: list[tuple[ReferenceMotion, TrackingController, np.ndarray]] = []
+    # each pass's mean residual, and the lowest pass (the first of equals): only it and the
+    # current one are held, not every pass's reference
+    means: list[float] = []
+    lowest: tuple[ReferenceMotion, TrackingController, np.ndarray] | None = None
 
     def reduced(done: int) -> None:
-        passes.append((reference, controller, clip_residual))
+        nonlocal lowest
+        means.append(_mean_force(clip_residual))
+        if lowest is None or means[-1] < min(means[:-1]):
+            lowest = (reference, controller, clip_residual)
         if done == 1:
             first_pass_done.append(time.perf_counter())
         if progress is not None:
-            left = 100.0 * _mean_force(clip_residual) / weight
+            left = 100.0 * means[-1] / weight
             # later passes are timed from the first one's end
             since, counted = (start, 0) if done == 1 else (first_pass_done[0], 1)
             eta = _time_left(since, done - counted, PASSES + 1 - counted)
@@ -362,10 +368,9 @@ def track(
                                           reference.n_steps)  # fmt: skip
         reference, controller, clip_residual = follow(offset)
         reduced(done + 2)
-    if passes:
-        chosen = followed_pass([_mean_force(residual) for _, _, residual in passes])
-        reference, controller, clip_residual = passes[chosen]
-        if progress is not None and chosen != len(passes) - 1:
+    if means and (chosen := followed_pass(means)) != len(means) - 1:
+        reference, controller, clip_residual = lowest
+        if progress is not None:
             progress(f"{clip.source}: the last pass diverged; following pass {chosen + 1}'s "
                      f"reference")  # fmt: skip
     policy = None
