@@ -74,6 +74,14 @@ class Targets:
     base: np.ndarray
     free: np.ndarray
 
+    def part(
+        self, bones: np.ndarray, pairs: np.ndarray, free: np.ndarray, base: np.ndarray
+    ) -> Targets:
+        """The targets of the ``bones`` and ``pairs`` (bool masks over this one's) only,
+        fitting the DOFs ``free`` from the pose ``base`` (N, 46)."""
+        return Targets(self.bones[bones], self.rotations[:, bones], self.pairs[pairs],
+                       self.directions[:, pairs], self.root, base, np.asarray(free))  # fmt: skip
+
 
 def vee_skew(matrix: np.ndarray) -> np.ndarray:
     """``vee((A - Aᵀ)/2)`` of (..., 3, 3): ``sin(θ)·axis`` for a rotation A."""
@@ -276,14 +284,17 @@ def fit_poses(
     initial: np.ndarray,
     *,
     iterations: int = 25,
+    coarse_pass: bool = True,
 ) -> PoseSolution:
-    """Solve every frame (see module doc); ``initial`` (N, 46 + 3) is ``[q, trans]``."""
+    """Solve every frame (see module doc); ``initial`` (N, 46 + 3) is ``[q, trans]``.
+    ``coarse_pass=False`` starts every frame from its own row of ``initial`` (a start that
+    is already good frame by frame)."""
     free = np.asarray(targets.free)
     x0 = np.concatenate([initial[:, free], initial[:, NUM_DOFS:]], axis=1)
     n = x0.shape[0]
     frames = np.arange(n)
     coarse = np.arange(0, n, COARSE_STRIDE)
-    if len(coarse) > 2 and n > 2 * COARSE_STRIDE:
+    if coarse_pass and len(coarse) > 2 and n > 2 * COARSE_STRIDE:
         solved = _solve(reference, betas, targets, coarse, x0[coarse], iterations)[0]
         x0 = np.stack([np.interp(frames, coarse, solved[:, c]) for c in range(x0.shape[1])], 1)
         x0[:, -3:] += initial[:, NUM_DOFS:] - np.stack(

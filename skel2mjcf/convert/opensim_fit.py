@@ -15,7 +15,8 @@ SKEL's neutral pose ``q_n``; then ``C_b = (W·R_b^osim)ᵀ·R_b^skel(q_n)``. Eve
 target orientation is ``W·R_b^osim(t)·C_b``, so the angle conventions of the model (e.g.
 gait2392's negative knee flexion, arm angles measured from hanging down) never matter.
 Models without arms get SKEL arms hanging down (elbow axis lateral). Joint-centre
-positions are scaled to the SKEL body by the ratio of leg lengths (hip-knee-ankle).
+positions are scaled to the SKEL body by the ratio of leg lengths (hip-knee-ankle). Each
+frame is fitted body first, arms after (:func:`fit_body_then_arms`).
 """
 
 from __future__ import annotations
@@ -373,9 +374,76 @@ def fit_opensim_motion(
     initial[:, :3] = np.unwrap(pelvis, axis=0)
     start = reference.forward(initial[:, :NUM_DOFS], betas_row, skin=False, skeleton_mesh=False)
     initial[:, NUM_DOFS:] = root - start.joints[:, [1, 6]].mean(axis=1)
-    solution = fit_poses(reference, betas, targets, initial)
+    solution = fit_body_then_arms(reference, betas, targets, initial)
     target_centres = centres[:, [every[j] for j in joints]]
     return OpenSimFit(solution, targets, mapping, scale, q_n, target_centres, long_bones)
+
+
+def shoulder_angles(
+    reference: SkelReference, betas: np.ndarray, poses: np.ndarray, humerus: np.ndarray,
+    side: str,
+) -> np.ndarray:
+    """The angles (N, 3) rad of ``side``'s three shoulder DOFs that turn its humerus to the
+    orientations ``humerus`` (N, 3, 3, SKEL's ``joints_ori``), the rest of ``poses`` (N, 46)
+    held: exact where the shoulder's ranges reach, else the in-range angles nearest the
+    better of the two Euler solutions. With the shoulder at 0 its three world axes are
+    ``G_scapula·M·a_k``, and the humerus turned from there is the three-axis rotation that
+    :func:`pelvis_angles` inverts (the pelvis's composition, ``R(a_2)·R(a_1)·R(a_0)``)."""
+    dofs = list(FITTED_ARM_DOFS[side][:3])
+    at_zero = poses.copy()
+    at_zero[:, dofs] = 0.0
+    betas_row = np.asarray(betas)[None]
+    out = reference.forward(at_zero, betas_row, skin=False, skeleton_mesh=False)
+    axes = reference.world_dof_axes(betas_row, at_zero, out.joint_transforms)[:, dofs]
+    turn = humerus @ np.swapaxes(out.joints_ori[:, J[f"humerus_{side}"]], -1, -2)
+    first = pelvis_angles(axes, turn)
+    # the other solution of the same rotation: (q_0 + π, π - q_1, q_2 + π) in angle units
+    scale = np.linalg.norm(axes, axis=-1)
+    second = first + np.array([np.pi, 0.0, np.pi]) / scale
+    second[:, 1] = np.pi / scale[:, 1] - first[:, 1]
+    second = (second * scale + np.pi) % (2 * np.pi) / scale - np.pi / scale
+    low, high = DOF_RANGES[dofs, 0], DOF_RANGES[dofs, 1]
+    inside = [np.clip(angles, low, high) for angles in (first, second)]
+    outside = [np.abs(angles - clipped).sum(axis=1) for angles, clipped in zip(
+        (first, second), inside, strict=True)]  # fmt: skip
+    return np.where((outside[1] < outside[0])[:, None], inside[1], inside[0])
+
+
+def fit_body_then_arms(
+    reference: SkelReference, betas: np.ndarray, targets: Targets, initial: np.ndarray
+) -> PoseSolution:
+    """:func:`fit_poses` of the body without the arms' targets, then of the arms alone on
+    the fitted body, from the shoulder angles that point each humerus
+    (:func:`shoulder_angles`).
+
+    Fitted together, an arm the shoulder's ranges cannot follow (overhead: each of SKEL's
+    three shoulder angles stays within ±90°) turns the trunk to point it, by up to 108° in
+    a drop jump's arm swing; fitted after, it costs only the arm. From the neutral pose, a
+    raised arm's solver stops in a wrong basin at some frames and not at the next: the
+    hand jumped at up to 44 m/s between them."""
+    arm_dofs = [k for side in SIDES for k in FITTED_ARM_DOFS[side]]
+    on_arms = np.isin(targets.free, arm_dofs)
+    arm_joints = [J[f"{b}_{s}"] for s in SIDES for b in ("humerus", "ulna")]
+    arm_bones = np.isin(targets.bones, arm_joints)
+    arm_pairs = np.isin(targets.pairs[:, 0], arm_joints)
+    body_free = targets.free[~on_arms]
+    body = fit_poses(reference, betas, targets.part(~arm_bones, ~arm_pairs, body_free,
+                                                    targets.base), initial)  # fmt: skip
+    if not on_arms.any():
+        return body
+    fitted = targets.base.copy()
+    fitted[:, body_free] = body.poses[:, body_free]
+    start = fitted.copy()
+    for side in SIDES:
+        humerus = np.flatnonzero(targets.bones == J[f"humerus_{side}"])
+        if len(humerus):
+            start[:, list(FITTED_ARM_DOFS[side][:3])] = shoulder_angles(
+                reference, betas, start, targets.rotations[:, humerus[0]], side
+            )
+    arms = targets.part(arm_bones, arm_pairs, targets.free[on_arms], fitted)
+    solution = fit_poses(reference, betas, arms, np.concatenate([start, body.trans], axis=1),
+                         coarse_pass=False)  # fmt: skip
+    return PoseSolution(solution.poses, body.trans, body.iterations + solution.iterations)
 
 
 def segment_errors(reference: SkelReference, betas: np.ndarray, fit: OpenSimFit) -> dict:
