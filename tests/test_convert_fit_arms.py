@@ -85,8 +85,8 @@ def test_shoulder_angles_invert_the_forward_pass(reference) -> None:
 def test_swinging_arms_are_fitted_at_every_frame(reference) -> None:
     """Arms swinging through ±80° on all three shoulder angles (120 frames, three
     motions): every bone, arms included, within 0.1° of SKEL's own pose at every frame.
-    Fitted together from the neutral pose, the same frames came out up to 178° off with
-    the thorax turned 38° to point the arm."""
+    Fitted together from the neutral pose (one ``fit_poses``), the same motions came out
+    up to 178-179° off, the thorax turned 20-35° to point the arms."""
     for seed in range(3):
         targets = _targets(reference, _arm_swing(np.random.default_rng(seed), 120))
         initial = np.concatenate([targets.base, np.zeros((120, 3))], axis=1)
@@ -99,11 +99,11 @@ def test_an_arm_beyond_the_shoulder_ranges_leaves_the_trunk_alone(reference) -> 
     what the shoulder reaches: the trunk, head and legs still fit to 0.1°, and only the
     arms are off."""
     targets = _targets(reference, _arm_swing(np.random.default_rng(3), 40))
-    forward = np.broadcast_to(axis_angle_rotation(np.array([0.0, 0.0, 1.0]),
-                                                  np.deg2rad([150.0])), (40, 3, 3))  # fmt: skip
+    turn = np.broadcast_to(axis_angle_rotation(np.array([0.0, 0.0, 1.0]),
+                                               np.deg2rad([150.0])), (40, 3, 3))  # fmt: skip
     rotations = targets.rotations.copy()
     arms = np.isin(targets.bones, [J[f"{b}_{s}"] for s in "rl" for b in ("humerus", "ulna")])
-    rotations[:, arms] = forward[:, None] @ rotations[:, arms]
+    rotations[:, arms] = turn[:, None] @ rotations[:, arms]
     turned = Targets(targets.bones, rotations, targets.pairs, targets.directions,
                      targets.root, targets.base, targets.free)  # fmt: skip
     initial = np.concatenate([targets.base, np.zeros((40, 3))], axis=1)
