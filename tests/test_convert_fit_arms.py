@@ -13,6 +13,7 @@ from skel2mjcf.convert.opensim_fit import (
     LONG_BONES,
     J,
     fit_body_then_arms,
+    orientation_errors,
     shoulder_angles,
 )
 from skel2mjcf.skel.forward import SkelReference, axis_angle_rotation
@@ -62,9 +63,7 @@ def _orientation_errors(reference: SkelReference, targets: Targets, solution) ->
     """Angle (N, bones) deg between each fitted bone and its target."""
     out = reference.forward(solution.poses, np.zeros(10), solution.trans, skin=False,
                             skeleton_mesh=False)  # fmt: skip
-    error = targets.rotations @ np.swapaxes(out.joints_ori[:, targets.bones], -1, -2)
-    cos = (np.trace(error, axis1=-2, axis2=-1) - 1.0) / 2.0
-    return np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+    return orientation_errors(out.joints_ori, targets)
 
 
 def test_shoulder_angles_invert_the_forward_pass(reference) -> None:
@@ -75,11 +74,9 @@ def test_shoulder_angles_invert_the_forward_pass(reference) -> None:
     poses = low + (high - low) * rng.uniform(0.02, 0.98, (200, NUM_DOFS))
     betas = 0.5 * rng.normal(size=10)
     out = reference.forward(poses, betas[None], skin=False, skeleton_mesh=False)
-    for side in "rl":
-        dofs = list(FITTED_ARM_DOFS[side][:3])
-        got = shoulder_angles(reference, betas, poses, out.joints_ori[:, J[f"humerus_{side}"]],
-                              side)  # fmt: skip
-        assert np.abs(got - poses[:, dofs]).max() < 1e-9
+    humeri = {side: out.joints_ori[:, J[f"humerus_{side}"]] for side in "rl"}
+    for side, got in shoulder_angles(reference, betas, poses, humeri).items():
+        assert np.abs(got - poses[:, list(FITTED_ARM_DOFS[side][:3])]).max() < 1e-9
 
 
 def test_swinging_arms_are_fitted_at_every_frame(reference) -> None:

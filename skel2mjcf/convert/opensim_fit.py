@@ -380,33 +380,39 @@ def fit_opensim_motion(
 
 
 def shoulder_angles(
-    reference: SkelReference, betas: np.ndarray, poses: np.ndarray, humerus: np.ndarray,
-    side: str,
-) -> np.ndarray:
-    """The angles (N, 3) rad of ``side``'s three shoulder DOFs that turn its humerus to the
-    orientations ``humerus`` (N, 3, 3, SKEL's ``joints_ori``), the rest of ``poses`` (N, 46)
-    held: exact where the shoulder's ranges reach, else the in-range angles nearest the
-    better of the two Euler solutions. With the shoulder at 0 its three world axes are
-    ``G_scapula·M·a_k``, and the humerus turned from there is the three-axis rotation that
-    :func:`pelvis_angles` inverts (the pelvis's composition, ``R(a_2)·R(a_1)·R(a_0)``)."""
-    dofs = list(FITTED_ARM_DOFS[side][:3])
+    reference: SkelReference, betas: np.ndarray, poses: np.ndarray,
+    humeri: dict[str, np.ndarray],
+) -> dict[str, np.ndarray]:
+    """Per side of ``humeri`` (side → (N, 3, 3), the humerus orientations wanted, SKEL's
+    ``joints_ori``): the angles (N, 3) rad of its three shoulder DOFs that turn the humerus
+    there, the rest of ``poses`` (N, 46) held. Exact where the shoulder's ranges reach,
+    else the in-range angles nearest the better of the two Euler solutions. With the
+    shoulders at 0 their three world axes are ``G_scapula·M·a_k``, and each humerus turned
+    from there is the three-axis rotation that :func:`pelvis_angles` inverts (the pelvis's
+    composition, ``R(a_2)·R(a_1)·R(a_0)``); one forward pass serves both sides."""
+    dofs = {side: list(FITTED_ARM_DOFS[side][:3]) for side in humeri}
     at_zero = poses.copy()
-    at_zero[:, dofs] = 0.0
+    for side in humeri:
+        at_zero[:, dofs[side]] = 0.0
     betas_row = np.asarray(betas)[None]
     out = reference.forward(at_zero, betas_row, skin=False, skeleton_mesh=False)
-    axes = reference.world_dof_axes(betas_row, at_zero, out.joint_transforms)[:, dofs]
-    turn = humerus @ np.swapaxes(out.joints_ori[:, J[f"humerus_{side}"]], -1, -2)
-    first = pelvis_angles(axes, turn)
-    # the other solution of the same rotation: (q_0 + π, π - q_1, q_2 + π) in angle units
-    scale = np.linalg.norm(axes, axis=-1)
-    second = first + np.array([np.pi, 0.0, np.pi]) / scale
-    second[:, 1] = np.pi / scale[:, 1] - first[:, 1]
-    second = (second * scale + np.pi) % (2 * np.pi) / scale - np.pi / scale
-    low, high = DOF_RANGES[dofs, 0], DOF_RANGES[dofs, 1]
-    inside = [np.clip(angles, low, high) for angles in (first, second)]
-    outside = [np.abs(angles - clipped).sum(axis=1) for angles, clipped in zip(
-        (first, second), inside, strict=True)]  # fmt: skip
-    return np.where((outside[1] < outside[0])[:, None], inside[1], inside[0])
+    every_axis = reference.world_dof_axes(betas_row, at_zero, out.joint_transforms)
+    angles = {}
+    for side, humerus in humeri.items():
+        axes = every_axis[:, dofs[side]]
+        turn = humerus @ np.swapaxes(out.joints_ori[:, J[f"humerus_{side}"]], -1, -2)
+        first = pelvis_angles(axes, turn)
+        # the other solution of the same rotation: (q_0 + π, π - q_1, q_2 + π) in angle units
+        scale = np.linalg.norm(axes, axis=-1)
+        second = first + np.array([np.pi, 0.0, np.pi]) / scale
+        second[:, 1] = np.pi / scale[:, 1] - first[:, 1]
+        second = (second * scale + np.pi) % (2 * np.pi) / scale - np.pi / scale
+        low, high = DOF_RANGES[dofs[side], 0], DOF_RANGES[dofs[side], 1]
+        inside = [np.clip(a, low, high) for a in (first, second)]
+        outside = [np.abs(a - clipped).sum(axis=1) for a, clipped in zip(
+            (first, second), inside, strict=True)]  # fmt: skip
+        angles[side] = np.where((outside[1] < outside[0])[:, None], inside[1], inside[0])
+    return angles
 
 
 def fit_body_then_arms(
@@ -434,16 +440,23 @@ def fit_body_then_arms(
     fitted = targets.base.copy()
     fitted[:, body_free] = body.poses[:, body_free]
     start = fitted.copy()
-    for side in SIDES:
-        humerus = np.flatnonzero(targets.bones == J[f"humerus_{side}"])
-        if len(humerus):
-            start[:, list(FITTED_ARM_DOFS[side][:3])] = shoulder_angles(
-                reference, betas, start, targets.rotations[:, humerus[0]], side
-            )
+    column = {int(bone): k for k, bone in enumerate(targets.bones)}
+    humeri = {side: targets.rotations[:, column[J[f"humerus_{side}"]]]
+              for side in SIDES if J[f"humerus_{side}"] in column}  # fmt: skip
+    for side, angles in shoulder_angles(reference, betas, start, humeri).items():
+        start[:, list(FITTED_ARM_DOFS[side][:3])] = angles
     arms = targets.part(arm_bones, arm_pairs, targets.free[on_arms], fitted)
     solution = fit_poses(reference, betas, arms, np.concatenate([start, body.trans], axis=1),
                          coarse_pass=False)  # fmt: skip
     return PoseSolution(solution.poses, body.trans, body.iterations + solution.iterations)
+
+
+def orientation_errors(joints_ori: np.ndarray, targets: Targets) -> np.ndarray:
+    """Angle (N, S) deg between each target bone's orientation in ``joints_ori`` (N, 24, 3,
+    3) and its target."""
+    error = targets.rotations @ np.swapaxes(joints_ori[:, targets.bones], -1, -2)
+    cos = np.clip((np.trace(error, axis1=-2, axis2=-1) - 1.0) / 2.0, -1.0, 1.0)
+    return np.degrees(np.arccos(cos))
 
 
 def segment_errors(reference: SkelReference, betas: np.ndarray, fit: OpenSimFit) -> dict:
@@ -452,9 +465,7 @@ def segment_errors(reference: SkelReference, betas: np.ndarray, fit: OpenSimFit)
     sol, t = fit.solution, fit.targets
     out = reference.forward(sol.poses, np.asarray(betas)[None], sol.trans, skin=False,
                             skeleton_mesh=False)  # fmt: skip
-    error = t.rotations @ np.swapaxes(out.joints_ori[:, t.bones], -1, -2)
-    cos = np.clip((np.trace(error, axis1=-2, axis2=-1) - 1.0) / 2.0, -1.0, 1.0)
-    angle = np.degrees(np.arccos(cos))
+    angle = orientation_errors(out.joints_ori, t)
     dist = 1000.0 * np.linalg.norm(out.joints[:, t.bones] - fit.osim_centres, axis=-1)
     return {
         JOINT_NAMES[b]: {
