@@ -12,7 +12,7 @@ import pytest
 from scipy.signal import butter, filtfilt
 from test_convert_floor_treadmill import FPS, _feet, _staggered
 
-from skel2mjcf.convert.contacts import Contact
+from skel2mjcf.convert.contacts import BRIEF_STEP_S, MIN_STEP_S, Contact
 from skel2mjcf.convert.postprocess import (
     BELT_SPREAD,
     TREADMILL_FOOT,
@@ -129,6 +129,32 @@ def test_no_contact_puts_the_lowest_point_on_the_floor() -> None:
     np.testing.assert_allclose(fit.offset, np.full(n, 0.3), atol=1e-12)
     frames, lows = step_lows(feet, FPS)  # no step frames, but frame numbers all the same
     assert feet[frames].shape == (0, 2, 3) and lows.shape == (0,)
+
+
+def test_brief_touches_carry_the_floor_where_no_foot_stays_down() -> None:
+    """A sprint: the feet take turns touching for 5 frames (0.05 s, under ``MIN_STEP_S``)
+    and the clip sinks 1 cm a touch. No contact lasts ``MIN_STEP_S``, so the floor is the
+    line through the four touches' lowest points (each 1 mm below its touch's other
+    frames), not the clip's lowest point; a dip of two frames (under ``BRIEF_STEP_S``) is
+    not a touch."""
+    n = 130
+
+    def touch(low: float):
+        return lambda f: np.where(f == f[2], low, low + 0.001)
+
+    feet = _feet(
+        n,
+        (0, 10, 15, touch(0.04)), (1, 40, 45, touch(0.03)),
+        (0, 70, 75, touch(0.02)), (1, 100, 105, touch(0.01)),
+        (0, 120, 122, 0.005),  # two frames down: not a touch
+    )  # fmt: skip
+    assert BRIEF_STEP_S * FPS <= 5 < MIN_STEP_S * FPS
+    fit = fit_floor(feet, FPS)
+    assert fit.brief is True and fit.drifts is True
+    assert [(c.foot, c.lowest) for c in fit.steps] == [(0, 12), (1, 42), (0, 72), (1, 102)]
+    np.testing.assert_allclose(fit.offset, 0.04 - 0.01 / 30 * (np.arange(n) - 12), atol=1e-12)
+    steady = _feet(n, (0, 10, 40, 0.0), (1, 50, 80, 0.01), (0, 100, 105, -0.02))
+    assert fit_floor(steady, FPS).brief is False  # contacts found: no touches looked for
 
 
 def test_one_stance_gives_the_mean_of_its_lowest_points() -> None:

@@ -18,6 +18,7 @@ from pathlib import Path
 
 from skel2mjcf.cli.args import add_model_dir_argument
 from skel2mjcf.cli.status import EXIT_BAD_INPUT
+from skel2mjcf.convert.contacts import MIN_STEP_S
 from skel2mjcf.convert.pipeline import AUTO, ConversionOptions, convert_motion
 from skel2mjcf.convert.postprocess import DEFAULT_CUTOFF_HZ
 from skel2mjcf.io.betas import BetasError, load_betas
@@ -167,13 +168,15 @@ def floor_lines(report: dict) -> list[str]:
     """The floor the clip was put on: its offset and drift, the contacts it went through
     with the worst of their lowest points, and the contacts on props (a box, a step)."""
     kind = "a line through them" if report["floor_drifts"] else "constant"
+    brief = (f" (brief touches: none lasted {MIN_STEP_S:g} s)"
+             if report["floor_brief_contacts"] else "")  # fmt: skip
     if report["floor"] == "keep":
         kind = "--floor keep"
     lines = [
         f"floor offset {100 * report['floor_offset_m']:.1f} cm ({kind}, varies by "
         f"{100 * report['floor_drift_m']:.1f} cm) from {report['floor_contacts']} contacts of "
-        f"feet loaded and still; worst contact {100 * report['floor_contact_offset_m']:+.1f} cm "
-        "from the floor"
+        f"feet loaded and still{brief}; worst contact "
+        f"{100 * report['floor_contact_offset_m']:+.1f} cm from the floor"
     ]
     for prop in report["floor_props"]:
         lines.append(

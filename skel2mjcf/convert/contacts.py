@@ -11,6 +11,8 @@ skin point of the right and the left foot (SKEL world, m), as
   while the other one stands falls out, and so does a flight phase, in which no foot stays
   down). Its lowest point is where the foot stood. Whatever the activity: a step of a walk,
   a foot standing through a squat or a balance task, or standing on a box.
+  Where no foot stays down that long (a sprint), the floor goes through the feet's brief
+  touches instead, runs of at least ``BRIEF_STEP_S`` (:func:`~.postprocess.fit_floor`).
 * A contact may be on something that is not the floor (a drop-jump box, a step): a
   **prop** (:func:`on_props`) stands more than ``PROP_HEIGHT`` above the lowest contact
   within ``PROP_WINDOW_S`` of it. No IK drift comes near that in so short a time (Hamner's
@@ -35,9 +37,12 @@ STEP_BAND = 0.03
 #: Window for that lowest point, s: local, so that a clip drifting up or down keeps its
 #: steps (at least one foot stands in any half second of walking or running).
 BAND_WINDOW_S = 0.5
-#: Shortest stay of a foot in the band that counts as a contact, s (stance lasts longer
-#: even in sprinting).
+#: Shortest stay of a foot in the band that counts as a contact, s.
 MIN_STEP_S = 0.1
+#: Shortest stay that counts where no foot stays ``MIN_STEP_S``, s: a sprinter's foot is on
+#: the ground for about 0.1 s, and after the converter's 6 Hz low-pass its lowest point is
+#: within ``STEP_BAND`` of where it stood for 0.04-0.06 s (a 9 m/s sprint at 250 Hz).
+BRIEF_STEP_S = 0.03
 #: Height above the lowest nearby contact from which a contact is on a prop, m.
 PROP_HEIGHT = 0.1
 #: How near in time (between the two contacts' frames) that lowest contact is, s.
@@ -74,11 +79,12 @@ class Contact:
         return max(0, min(self.stop, other.stop) - max(self.start, other.start))
 
 
-def foot_contacts(feet: np.ndarray, fps: float) -> list[Contact]:
-    """Every contact of both feet (see module doc), right foot first, in time order."""
+def foot_contacts(feet: np.ndarray, fps: float, min_seconds: float = MIN_STEP_S) -> list[Contact]:
+    """Every contact of both feet (see module doc) that lasts ``min_seconds`` or more, right
+    foot first, in time order."""
     window = max(1, round(BAND_WINDOW_S * fps))
     band = minimum_filter1d(feet[..., 1].min(axis=1), window, mode="nearest") + STEP_BAND
-    shortest = max(2, round(MIN_STEP_S * fps))
+    shortest = max(2, round(min_seconds * fps))
     found = []
     for f in range(2):
         height = feet[:, f, 1]

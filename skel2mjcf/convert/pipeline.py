@@ -242,6 +242,7 @@ def _floor_report(floor: FloorFit, offset: np.ndarray, fps: float) -> dict:
         "floor_drift_m": float(np.ptp(offset)),
         "floor_drifts": floor.drifts and bool(np.ptp(offset)),
         "floor_contacts": len(floor.steps),
+        "floor_brief_contacts": floor.brief,
         "floor_contact_offset_m": float(max(lows, key=abs, default=0.0)),
         "floor_props": props,
     }

@@ -19,7 +19,10 @@
   are left out when at least three whole ones remain, and always when their lowest point
   lies within ``MIN_STEP_S`` of the cut: a foot landing as the clip ends has only touched
   with its heel, a foot leaving as it starts only with its toes, and both sit higher than
-  the foot flat on the floor.
+  the foot flat on the floor. Where no foot stays down ``MIN_STEP_S`` (a sprint, whose
+  feet touch for about 0.1 s), the same goes for the brief touches of ``BRIEF_STEP_S`` and
+  more: a 9 m/s sprint sinks 5 cm over its five touches in 1.3 s, which the clip's lowest
+  point alone would leave floating above the floor.
 * :func:`treadmill_guess` / :func:`add_belt` — a trial whose pelvis hardly travels while
   the feet on the floor move backwards at one steady speed is a treadmill trial; adding the
   belt speed along the walking direction turns it into overground motion. The speed is the
@@ -43,7 +46,14 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.signal import butter, filtfilt
 
-from skel2mjcf.convert.contacts import MIN_STEP_S, Contact, foot_contacts, on_props, stances
+from skel2mjcf.convert.contacts import (
+    BRIEF_STEP_S,
+    MIN_STEP_S,
+    Contact,
+    foot_contacts,
+    on_props,
+    stances,
+)
 from skel2mjcf.motion.clip import MotionClip
 from skel2mjcf.motion.contact import foot_vertices, skin_positions
 from skel2mjcf.skel.forward import SkelReference
@@ -123,13 +133,13 @@ def foot_heights(clip: MotionClip, model: SkelModel) -> np.ndarray:
 
 
 def floor_steps(
-    found: list[Contact], n_frames: int, fps: float
+    found: list[Contact], n_frames: int, fps: float, min_seconds: float = MIN_STEP_S
 ) -> tuple[list[Contact], list[Contact]]:
     """The contacts ``found`` the floor goes through, in time order, and those on props:
-    of the whole ones and of the cut ones whose lowest point is ``MIN_STEP_S`` or more
-    from the cut, those not on props; then the whole ones only when three or more are left
-    (see module doc)."""
-    shortest = max(2, round(MIN_STEP_S * fps))
+    of the whole ones and of the cut ones whose lowest point is ``min_seconds`` (the
+    shortest contact ``found`` holds) or more from the cut, those not on props; then the
+    whole ones only when three or more are left (see module doc)."""
+    shortest = max(2, round(min_seconds * fps))
     usable = [c for c in found if min(c.cut(n_frames), default=shortest) >= shortest]
     props = on_props(usable, fps)
     floor = [c for c, prop in zip(usable, props, strict=True) if not prop]
@@ -151,26 +161,34 @@ class FloorFit:
 
     ``offset`` (N,) m to subtract from ``trans[:, 1]``; ``steps`` the contacts it goes
     through, ``props`` those on something else; ``drifts``: a straight line through the
-    steps (at least two separate stances), else a constant.
+    steps (at least two separate stances), else a constant; ``brief``: the contacts are
+    brief touches (no foot stayed down ``MIN_STEP_S``).
     """
 
     offset: np.ndarray
     steps: tuple[Contact, ...]
     props: tuple[Contact, ...]
     drifts: bool
+    brief: bool = False
 
 
 def fit_floor(feet: np.ndarray, fps: float) -> FloorFit:
-    """The floor under the lowest-foot-point record ``feet`` (:func:`foot_heights`)."""
+    """The floor under the lowest-foot-point record ``feet`` (:func:`foot_heights`): through
+    the contacts, or where none lasts ``MIN_STEP_S`` (a sprint), through the brief touches
+    of ``BRIEF_STEP_S`` and more; with neither, the clip's lowest point goes on y = 0."""
     n = len(feet)
     steps, props = floor_steps(foot_contacts(feet, fps), n, fps)
-    if not steps:  # no foot stays down long enough: the lowest point goes on y = 0
+    brief = not steps and not props
+    if brief:
+        found = foot_contacts(feet, fps, BRIEF_STEP_S)
+        steps, props = floor_steps(found, n, fps, BRIEF_STEP_S)
+    if not steps:
         return FloorFit(np.full(n, feet[..., 1].min()), (), tuple(props), False)
     heights = np.array([c.height for c in steps])
     if len(stances(steps)) < 2:
-        return FloorFit(np.full(n, heights.mean()), tuple(steps), tuple(props), False)
+        return FloorFit(np.full(n, heights.mean()), tuple(steps), tuple(props), False, brief)
     frames = np.array([c.lowest for c in steps])
-    return FloorFit(_trend(frames, heights, n), tuple(steps), tuple(props), True)
+    return FloorFit(_trend(frames, heights, n), tuple(steps), tuple(props), True, brief)
 
 
 def floor_offset(clip: MotionClip, model: SkelModel, feet: np.ndarray | None = None) -> np.ndarray:
