@@ -18,9 +18,11 @@ clip, through the command line, as a new user would:
 2. ``skel2mjcf track RUNS/clips/NAME.npz --no-residual [--duration S] --out RUNS/track``:
    the default mode, the motors alone.
 
-A stage whose outputs exist is skipped (an interrupted run resumes; delete ``RUNS`` to
-measure again). Then one table: the activity; the conversion's checks (the worst
-contact-phase floor offset, which should be within ±2 cm; the treadmill verdict against
+A stage whose outputs were made by the same skel2mjcf code from the same inputs with the
+same options is skipped (an interrupted run resumes); any other is made again (the
+conversion's stamp is kept in ``NAME.timing.json``, the run's by ``track --resume``).
+Then one table: the activity; the conversion's checks (the worst contact-phase floor
+offset, which should be within ±2 cm; the treadmill verdict against
 the manifest; the model coordinates the file lacks); seconds tracked of the span asked
 for; fell; MPJPE (mean joint-centre error, mm); the followed reference's own residual
 force (mean, % body weight: what the motion needs that the contacts cannot give); wall
@@ -39,6 +41,8 @@ import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
+
+from skel2mjcf.io.outputs import file_digest, stamp
 
 #: Most MPJPE (mm) of a successful run, and the worst floor offset (m) of a good conversion.
 SUCCESS_MPJPE_MM = 60.0
@@ -89,32 +93,37 @@ def convert(clip: Clip, runs: Path) -> dict:
     (``wall_s``) and load average (``load``) of the run, or ``{"error": ...}``."""
     out = runs / "clips" / f"{clip.name}.npz"
     timing = out.with_suffix(".timing.json")
-    if not timing.is_file():
+    command = [CLI, "convert", str(clip.motion), "--osim", str(clip.osim), "--fit-betas",
+               "--out", str(out)]  # fmt: skip
+    made_by = stamp(command=command[1:], motion=file_digest(clip.motion),
+                    osim=file_digest(clip.osim))  # fmt: skip
+    earlier = json.loads(timing.read_text()) if timing.is_file() else {}
+    if earlier.get("stamp") != made_by or not out.is_file():
         out.parent.mkdir(parents=True, exist_ok=True)
-        status, wall, last = _run([CLI, "convert", str(clip.motion), "--osim", str(clip.osim),
-                                   "--fit-betas", "--out", str(out)])  # fmt: skip
+        status, wall, last = _run(command)
         if status != 0:
             return {"error": f"convert exit {status}: {last}"}
-        timing.write_text(json.dumps({"wall_s": wall, "load": load()}))
+        timing.write_text(json.dumps({"wall_s": wall, "load": load(), "stamp": made_by}))
     report = json.loads(out.with_suffix(".report.json").read_text())
     return {**report, **json.loads(timing.read_text())}
 
 
 def track(clip: Clip, runs: Path, duration: float | None, threads: int) -> dict:
-    """Track the converted clip without residual (or read the earlier run): its report
-    with the load average after it, or ``{"error": ...}``."""
-    folder = runs / "track" / clip.name / "no_residual"
-    report = folder / "report.json"
-    if not report.is_file():
-        command = [CLI, "track", str(runs / "clips" / f"{clip.name}.npz"), "--no-residual",
-                   "--out", str(runs / "track"), "--threads", str(threads)]  # fmt: skip
-        if duration is not None:
-            command += ["--duration", str(duration)]
-        status, _, last = _run(command)
-        if status != 0 or not report.is_file():
-            return {"error": f"track exit {status}: {last}"}
-        (folder / "load.json").write_text(json.dumps({"load": load()}))
-    loaded = folder / "load.json"
+    """Track the converted clip without residual (``track --resume`` keeps an earlier run
+    of the same clip and options): its report with the load average after the run, or
+    ``{"error": ...}``."""
+    report = runs / "track" / clip.name / "no_residual" / "report.json"
+    loaded = runs / "track" / f"{clip.name}.load.json"
+    before = report.stat().st_mtime_ns if report.is_file() else None
+    command = [CLI, "track", str(runs / "clips" / f"{clip.name}.npz"), "--no-residual",
+               "--out", str(runs / "track"), "--threads", str(threads), "--resume"]  # fmt: skip
+    if duration is not None:
+        command += ["--duration", str(duration)]
+    status, _, last = _run(command)
+    if status != 0 or not report.is_file():
+        return {"error": f"track exit {status}: {last}"}
+    if report.stat().st_mtime_ns != before:  # run now, not kept by --resume
+        loaded.write_text(json.dumps({"load": load()}))
     extra = json.loads(loaded.read_text()) if loaded.is_file() else {}
     return {**json.loads(report.read_text()), **extra}
 

@@ -138,6 +138,29 @@ def test_existing_folder_needs_force(tmp_path, model_dir, betas_file, capsys):
     assert (out / "subject" / "subject.xml").exists()
 
 
+def test_resume_makes_again_what_other_options_or_inputs_made(
+    tmp_path, model_dir, betas_file, capsys
+):
+    """``--resume`` keeps a finished model made with the same β and options, and makes a
+    folder again when the options or the β file's contents changed since, saying so."""
+    out = tmp_path / "out"
+    args = ["--betas", betas_file, "--model-dir", model_dir, "--out", out, "--no-report"]
+    assert _run(*args) == 0
+    capsys.readouterr()
+    assert _run(*args, "--resume") == 0
+    printed = capsys.readouterr().out
+    assert "skipped      1" in printed and "made again" not in printed
+    assert _run(*args, "--resume", "--actuators", "position") == 0
+    printed = capsys.readouterr().out
+    assert "1 finished folder(s) made by other code, inputs or options are made again" in printed
+    assert json.loads((out / "subject" / "model.json").read_text())["actuators"] == "position"
+    np.save(betas_file, np.linspace(-0.5, 0.5, 10))
+    assert _run(*args, "--resume", "--actuators", "position") == 0
+    assert "made again" in capsys.readouterr().out
+    meta = json.loads((out / "subject" / "model.json").read_text())
+    np.testing.assert_allclose(meta["betas"], np.linspace(-0.5, 0.5, 10))
+
+
 def test_synthetic_stand_in_with_report(tmp_path, betas_file, capsys, monkeypatch):
     monkeypatch.delenv(MODEL_DIR_ENV, raising=False)
     out = tmp_path / "out"

@@ -1,7 +1,9 @@
-"""Output folders: safe and distinct names, umask permissions, the completeness marker."""
+"""Output folders: safe and distinct names, umask permissions, the completeness marker and
+the stamp of what made a folder."""
 
 from __future__ import annotations
 
+import json
 import os
 import stat
 
@@ -11,8 +13,12 @@ from skel2mjcf.io.outputs import (
     MARKER,
     FolderExistsError,
     atomic_folder,
+    file_digest,
+    folder_stamp,
     is_complete,
     safe_name,
+    source_digest,
+    stamp,
     unique_names,
 )
 
@@ -75,3 +81,30 @@ def test_a_failure_leaves_nothing_and_existing_folders_need_force(tmp_path):
         (tmp / "a.txt").write_text("new")
     assert (tmp_path / "m" / "a.txt").read_text() == "new" and is_complete(tmp_path / "m")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["m"]
+
+
+def test_a_folder_is_kept_only_for_the_stamp_that_made_it(tmp_path):
+    """The marker holds the writer's stamp: the folder is complete for that stamp (and for
+    none asked), not for another option, another input file or another build of the code;
+    a folder without a stamp is complete for none. A stamp compares equal after its JSON
+    round trip (a tuple becomes a list) and carries the package's source digest."""
+    clip = tmp_path / "clip.npz"
+    clip.write_bytes(b"one motion")
+    made = stamp(clip=file_digest(clip), duration=(3.0,), threads=2)
+    assert made["duration"] == [3.0] and made["skel2mjcf"] == source_digest()
+    assert len(made["skel2mjcf"]) == 64 and source_digest() == source_digest()
+    with atomic_folder(tmp_path / "run", made_by=made) as tmp:
+        (tmp / "report.json").write_text("{}")
+    folder = tmp_path / "run"
+    assert folder_stamp(folder) == made
+    assert json.loads((folder / MARKER).read_text())["files"] == {"report.json": 2}
+    assert is_complete(folder) and is_complete(folder, made)
+    assert not is_complete(folder, stamp(clip=file_digest(clip), duration=[1.5], threads=2))
+    clip.write_bytes(b"another motion")
+    assert not is_complete(folder, stamp(clip=file_digest(clip), duration=(3.0,), threads=2))
+    other_build = {**made, "skel2mjcf": "0" * 64}
+    assert not is_complete(folder, other_build)
+    with atomic_folder(tmp_path / "plain") as tmp:
+        (tmp / "x.txt").write_text("x")
+    assert folder_stamp(tmp_path / "plain") is None
+    assert is_complete(tmp_path / "plain") and not is_complete(tmp_path / "plain", made)

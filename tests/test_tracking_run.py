@@ -94,6 +94,20 @@ def test_command_line_writes_the_report(tmp_path) -> None:
     assert report["betas"] == [0.0] * 10 and report["gender"] == "male"
 
 
+def test_resume_runs_again_what_another_span_made(tmp_path, capsys) -> None:
+    """``track --resume`` keeps a finished run of the same clip and options, and runs one
+    made with another ``--duration`` again (saying so) instead of reporting the old span."""
+    run = ["track", str(WALK), "--residual", "--out", str(tmp_path)]
+    assert main([*run, "--duration", "0.1"]) == 0
+    capsys.readouterr()
+    assert main([*run, "--duration", "0.1", "--resume"]) == 0
+    assert "skipped      1" in capsys.readouterr().out
+    assert main([*run, "--duration", "0.2", "--resume"]) == 0
+    assert "1 finished folder(s) made by other code" in capsys.readouterr().out
+    report = json.loads((tmp_path / "synthetic_walk" / "residual" / "report.json").read_text())
+    assert report["seconds_tracked"] == pytest.approx(0.2)
+
+
 @pytest.mark.parametrize(
     ("argv", "message"),
     [

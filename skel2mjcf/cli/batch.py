@@ -14,7 +14,8 @@ The rules every executor follows:
   (:data:`THREAD_ENV` set before the worker imports numpy, and ``threadpoolctl`` inside it
   when installed), so ``--jobs N`` uses N cores, not N times the BLAS threads.
 - **Resume.** With ``resume=True`` an item whose output folder is complete
-  (:func:`skel2mjcf.io.outputs.is_complete`) is skipped.
+  (:func:`skel2mjcf.io.outputs.is_complete`) and, where the caller gives the item's stamp,
+  was made by the same code, inputs and options, is skipped.
 - **Retries.** An item whose ``work`` raises is run again, up to ``retries`` more times;
   then it is reported failed and the others go on.
 - **Interrupts.** :func:`handle_interrupts` turns SIGINT and SIGTERM into
@@ -187,6 +188,17 @@ def _clock(seconds: float) -> str:
     return f"{seconds // 3600}:{seconds // 60 % 60:02d}:{seconds % 60:02d}"
 
 
+def say_remade(folders: Sequence[Path], stamps: Sequence[dict | None]) -> None:
+    """Print which finished ``folders`` ``--resume`` runs again because another build of
+    skel2mjcf, other inputs or other options made them (their stamp is not ``stamps``')."""
+    remade = [str(f) for f, made in zip(folders, stamps, strict=True)
+              if is_complete(f) and not is_complete(f, made)]  # fmt: skip
+    if remade:
+        print(f"--resume: {len(remade)} finished folder(s) made by other code, inputs or "
+              f"options are made again: {', '.join(remade[:3])}"
+              + (" ..." if len(remade) > 3 else ""))  # fmt: skip
+
+
 def run_batch(
     work: Callable[[Any], Any],
     items: Sequence[Any],
@@ -199,18 +211,21 @@ def run_batch(
     retries: int = 1,
     resume: bool = False,
     ray_address: str | None = None,
+    stamps: Sequence[dict | None] | None = None,
 ) -> list[Outcome]:
     """Run ``work`` (a picklable top-level function) on every item; returns the outcomes
     in item order. ``outputs[i]`` is the folder item ``i`` writes (atomically, see
     :func:`skel2mjcf.io.outputs.atomic_folder`): used by ``resume`` and to clean up after an
-    interrupt. ``describe(outcome)`` is the progress text of a finished item (done or
-    failed). Raises :class:`Interrupted` after stopping the workers."""
+    interrupt; ``stamps[i]`` (:func:`skel2mjcf.io.outputs.stamp`) what must have made a
+    folder that ``resume`` keeps. ``describe(outcome)`` is the progress text of a finished
+    item (done or failed). Raises :class:`Interrupted` after stopping the workers."""
     if executor not in EXECUTORS:
         raise ValueError(f"executor {executor!r}: expected one of {', '.join(EXECUTORS)}")
     outcomes = [Outcome(i, name) for i, name in enumerate(names)]
     todo = []
-    for outcome, folder in zip(outcomes, outputs, strict=True):
-        if resume and is_complete(folder):
+    made_by = list(stamps) if stamps is not None else [None] * len(outputs)
+    for outcome, folder, made in zip(outcomes, outputs, made_by, strict=True):
+        if resume and is_complete(folder, made):
             outcome.status = "skipped"
         else:
             todo.append(outcome.index)

@@ -19,7 +19,7 @@ import argparse
 import os
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import lru_cache
 from pathlib import Path
 
@@ -32,10 +32,10 @@ from skel2mjcf.cli.args import (
     check_batch_arguments,
     warnings_to_stderr,
 )
-from skel2mjcf.cli.batch import Outcome, exit_status, format_table, run_batch
+from skel2mjcf.cli.batch import Outcome, exit_status, format_table, run_batch, say_remade
 from skel2mjcf.cli.status import EXIT_BAD_INPUT, EXIT_FAILED
 from skel2mjcf.io.betas import BetasError, load_betas
-from skel2mjcf.io.outputs import check_name, is_complete, safe_name
+from skel2mjcf.io.outputs import check_name, file_digest, safe_name, stamp
 from skel2mjcf.io.subjects import is_subjects_csv, read_subjects
 from skel2mjcf.mjcf.actuators import ACTUATOR_KINDS
 from skel2mjcf.mjcf.collision import COLLISION_KINDS
@@ -103,6 +103,19 @@ class Job:
     force: bool
     muscles: str | None = None
     muscle_set: str = "legs"
+    made_by: dict | None = None  # its stamp (:func:`model_stamp`), which --resume compares
+
+
+def model_stamp(job: Job) -> dict:
+    """What makes ``job``'s model folder (:func:`skel2mjcf.io.outputs.stamp`): β, gender,
+    the SKEL model files named, the build options, the report's poses and the muscles'
+    ``.osim`` contents."""
+    return stamp(
+        command="generate", betas=np.asarray(job.betas, dtype=float).tolist(),
+        gender=job.gender, model_source=job.model_source, options=job.options,
+        report_poses=job.report_poses, muscle_set=job.muscle_set,
+        muscles=None if job.muscles is None else file_digest(job.muscles),
+    )  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -202,8 +215,6 @@ def prepare_jobs(args: argparse.Namespace) -> tuple[list[Job], SkelModel]:
     if out.exists() and not out.is_dir():
         raise InputError(f"--out {out} exists and is not a folder")
     existing = [name for name in names if (out / name).exists()]
-    if args.resume:
-        existing = [name for name in existing if not is_complete(out / name)]
     if existing and not (args.force or args.resume):
         shown = ", ".join(str(out / e) for e in existing[:3]) + (
             " ..." if len(existing) > 3 else ""
@@ -225,6 +236,9 @@ def prepare_jobs(args: argparse.Namespace) -> tuple[list[Job], SkelModel]:
             muscles, args.muscle_set)
         for i, (name, gender) in enumerate(zip(names, genders, strict=True))
     ]  # fmt: skip
+    jobs = [replace(j, made_by=model_stamp(j)) for j in jobs]
+    if args.resume:
+        say_remade([out / j.name for j in jobs], [j.made_by for j in jobs])
     return jobs, models[genders[0]]
 
 
@@ -260,7 +274,7 @@ def run_job(job: Job) -> JobResult:
         built, job.out, job.name, force=job.force,
         report=None if report is None else {"match": report.to_dict(), "physics": drift.to_dict()},
         report_text=None if report is None else checks["report_text"] + "\n" + checks["drift_line"],
-        metadata=metadata,
+        metadata=metadata, made_by=job.made_by,
     )  # fmt: skip
     summary = model_summary(built.compile())
     return JobResult(
@@ -324,6 +338,7 @@ def run(args: argparse.Namespace) -> int:
         run_job, jobs, [j.name for j in jobs], [Path(j.out) / j.name for j in jobs],
         describe=_progress_line, executor=args.executor, jobs=n_workers,
         retries=args.retries, resume=args.resume, ray_address=args.ray_address,
+        stamps=[j.made_by for j in jobs],
     )  # fmt: skip
     results = [o.value for o in outcomes if o.status == "done"]
     if len(outcomes) == 1 and outcomes[0].status == "done":

@@ -29,6 +29,7 @@ Optional packages (matplotlib, imageio-ffmpeg) are checked before any work start
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import shutil
@@ -41,7 +42,7 @@ from pathlib import Path
 import numpy as np
 
 from skel2mjcf.cli.args import add_batch_arguments, add_model_dir_argument, check_batch_arguments
-from skel2mjcf.cli.batch import Outcome, exit_status, format_table, run_batch
+from skel2mjcf.cli.batch import Outcome, exit_status, format_table, run_batch, say_remade
 from skel2mjcf.cli.convert import add_conversion_arguments, options_from_args
 from skel2mjcf.cli.extras import missing
 from skel2mjcf.cli.status import EXIT_BAD_INPUT, EXIT_NO_GL
@@ -49,7 +50,7 @@ from skel2mjcf.convert.pipeline import ConversionOptions, load_clip_for_tracking
 from skel2mjcf.convert.props import PROP_OPTIONS
 from skel2mjcf.io.betas import load_betas
 from skel2mjcf.io.bundled import demo_walk_path
-from skel2mjcf.io.outputs import atomic_folder, is_complete, unique_names
+from skel2mjcf.io.outputs import atomic_folder, file_digest, stamp, unique_names
 from skel2mjcf.motion import MotionClip, write_skel_motion
 from skel2mjcf.motion.clip import Prop
 from skel2mjcf.skel.model import GENDERS
@@ -93,6 +94,26 @@ class Job:
     consistent: bool = False
     conversion: ConversionOptions = field(default_factory=ConversionOptions)
     props: str = "auto"
+    made_by: dict | None = None  # its stamp (:func:`run_stamp`), which --resume compares
+
+
+#: The fields of a :class:`Job` that do not change what its run writes.
+NOT_STAMPED = ("clip_path", "name", "out_dir", "force", "planner", "conversion", "made_by")
+
+
+def run_stamp(job: Job) -> dict:
+    """What makes ``job``'s outputs (:func:`skel2mjcf.io.outputs.stamp`): the clip's and
+    the ``--osim`` model's contents, every option of the run and the planner's settings,
+    not where the clip lies or the run is written."""
+    conversion = dataclasses.asdict(job.conversion)
+    if job.conversion.osim is not None:
+        conversion["osim"] = file_digest(job.conversion.osim)
+    options = {f.name: getattr(job, f.name) for f in dataclasses.fields(job)
+               if f.name not in NOT_STAMPED}  # fmt: skip
+    return stamp(
+        command="track", clip=file_digest(job.clip_path), conversion=conversion,
+        planner=None if job.planner is None else job.planner.report(), **options,
+    )  # fmt: skip
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -240,9 +261,10 @@ def make_jobs(args: argparse.Namespace) -> list[Job]:
         for clip, name, beta in zip(clips, unique_names(clips), betas, strict=True)
         for mode in modes
     ]  # fmt: skip
+    jobs = [replace(j, made_by=run_stamp(j)) for j in jobs]
     existing = [j.out_dir for j in jobs if Path(j.out_dir).exists()]
     if args.resume:
-        existing = [d for d in existing if not is_complete(d)]
+        say_remade([Path(j.out_dir) for j in jobs], [j.made_by for j in jobs])
         jobs = [replace(j, force=True) if j.out_dir in existing else j for j in jobs]
     elif existing and not args.force:
         shown = ", ".join(existing[:3]) + (" ..." if len(existing) > 3 else "")
@@ -291,7 +313,7 @@ def run_job(job: Job) -> dict:
     report["betas"] = [float(b) for b in betas]
     report["subject_mass_kg"] = mass
     out = Path(job.out_dir)
-    with atomic_folder(out, force=job.force) as tmp:
+    with atomic_folder(out, force=job.force, made_by=job.made_by) as tmp:
         _write_results(tmp, job, built, result, report)
     if job.plot or job.video:
         scene = partial(_video_scene, betas, gender, job.model_dir, job.strength, mass,
@@ -338,7 +360,7 @@ def _add_pictures(job: Job, out: Path, report: dict, result, scene: SceneFactory
     asks for, and its report saying where they are or why they are not."""
     from skel2mjcf.viz.tracking_plot import plot_reports
 
-    with atomic_folder(out, force=True) as tmp:
+    with atomic_folder(out, force=True, made_by=job.made_by) as tmp:
         shutil.copytree(out, tmp, dirs_exist_ok=True)
         if job.plot:
             plot = tmp / "errors.png"
@@ -418,6 +440,7 @@ def run(args: argparse.Namespace) -> int:
         describe=lambda outcome: _progress(jobs[outcome.index], outcome),
         executor=args.executor, jobs=min(args.jobs, len(jobs), os.cpu_count() or 1),
         retries=args.retries, resume=args.resume, ray_address=args.ray_address,
+        stamps=[j.made_by for j in jobs],
     )  # fmt: skip
     if len(outcomes) == 1 and outcomes[0].status == "done":
         print(_progress(jobs[0], outcomes[0]))

@@ -180,18 +180,21 @@ def write_model_folder(
     report: Mapping[str, Any] | None = None,
     report_text: str | None = None,
     metadata: Mapping[str, Any] | None = None,
+    made_by: dict | None = None,
 ) -> Path:
     """Write ``built`` (a BuiltModel: ``.spec`` an MjSpec) to ``<out_dir>/<name>/``.
 
     The body file is ``<name>.xml``. ``report`` (a JSON-able dict, e.g. the match report)
     goes into model.json and ``report_text`` into the README. ``metadata`` adds or
     overrides model.json entries (β, gender, source, density, mass and the build options
-    are read from ``built``). Raises :class:`ModelFolderExistsError` if the folder exists
-    and ``force`` is False. Returns the folder path.
+    are read from ``built``); ``made_by`` is the folder's stamp
+    (:func:`skel2mjcf.io.outputs.stamp`, for ``--resume``). Raises
+    :class:`ModelFolderExistsError` if the folder exists and ``force`` is False. Returns
+    the folder path.
     """
     return write_model(
         built, Path(out_dir) / check_name(name), name=name, force=force, report=report,
-        report_text=report_text, metadata=metadata,
+        report_text=report_text, metadata=metadata, made_by=made_by,
     )  # fmt: skip
 
 
@@ -204,12 +207,13 @@ def write_model(
     report: Mapping[str, Any] | None = None,
     report_text: str | None = None,
     metadata: Mapping[str, Any] | None = None,
+    made_by: dict | None = None,
 ) -> Path:
     """Write ``built`` as the model folder ``directory`` (body file ``<name>.xml``, name
     defaulting to the spec's model name); see :func:`write_model_folder`."""
     target = Path(directory)
     name = check_name(name or built.spec.modelname)
-    with atomic_folder(target, force=force) as tmp:
+    with atomic_folder(target, force=force, made_by=made_by) as tmp:
         spec = built.spec.copy()
         spec.modelname = name
         externalize_meshes(spec, tmp / ASSETS_DIR)

@@ -5,13 +5,18 @@ filled in a hidden temporary sibling, finished with the marker file :data:`MARKE
 last: the list of files with their sizes) and only then moved into place with
 ``os.replace``. So a folder is either absent or complete: an interrupted or failed item
 leaves nothing behind, and ``--resume`` trusts a folder only when its marker matches its
-files (:func:`is_complete`), never because the folder merely exists. Folders get the
-permissions of a plain ``mkdir`` under the process umask (0755 under the usual 022), not
-the 0700 of a temporary folder.
+files (:func:`is_complete`), never because the folder merely exists. The marker also
+holds the item's *stamp* (:func:`stamp`: what made it — the skel2mjcf source, the inputs'
+contents, the options), and ``--resume`` keeps a folder only when its stamp is the item's
+own: a batch resumed after an upgrade, an edit of the code, a changed input file or other
+options runs those items again instead of mixing old results with new ones. Folders get
+the permissions of a plain ``mkdir`` under the process umask (0755 under the usual 022),
+not the 0700 of a temporary folder.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import re
@@ -19,10 +24,13 @@ import shutil
 import tempfile
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
+from functools import lru_cache
 from pathlib import Path
 
-#: Written last into every finished folder: {"files": {relative path: size in bytes}}.
+#: Written last into every finished folder: {"files": {relative path: size in bytes},
+#: "stamp": what made it (:func:`stamp`), when its writer gave one}.
 MARKER = ".skel2mjcf-complete.json"
+_PACKAGE = Path(__file__).resolve().parents[1]
 
 _NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
 _UNSAFE_RE = re.compile(r"[^A-Za-z0-9_.-]+")
@@ -96,12 +104,52 @@ def _file_sizes(folder: Path) -> dict[str, int]:
     }
 
 
-def is_complete(folder: str | os.PathLike) -> bool:
-    """True when ``folder`` holds a marker whose file list and sizes match its files."""
+@lru_cache(maxsize=1)
+def source_digest() -> str:
+    """SHA-256 (hex) of the skel2mjcf package's Python sources (their paths and contents):
+    the same for one install or checkout, different after any edit or upgrade."""
+    digest = hashlib.sha256()
+    for path in sorted(_PACKAGE.rglob("*.py")):
+        digest.update(str(path.relative_to(_PACKAGE)).encode() + b"\0" + path.read_bytes())
+    return digest.hexdigest()
+
+
+def file_digest(path: str | os.PathLike) -> str:
+    """SHA-256 (hex) of a file's contents."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as stream:
+        for block in iter(lambda: stream.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def stamp(**parts: object) -> dict:
+    """What made an output folder: ``parts`` (options; input files as :func:`file_digest`)
+    with the :func:`source_digest` of the code, as JSON gives it back (tuples become
+    lists), so that a stamp read from a marker compares equal to one made anew."""
+    made = {"skel2mjcf": source_digest(), **parts}
+    return json.loads(json.dumps(made, sort_keys=True, default=str))
+
+
+def folder_stamp(folder: str | os.PathLike) -> dict | None:
+    """The stamp in ``folder``'s marker (None without one)."""
+    try:
+        found = json.loads((Path(folder) / MARKER).read_text()).get("stamp")
+    except (OSError, ValueError, AttributeError):
+        return None
+    return found if isinstance(found, dict) else None
+
+
+def is_complete(folder: str | os.PathLike, made_by: dict | None = None) -> bool:
+    """True when ``folder`` holds a marker whose file list and sizes match its files and,
+    when ``made_by`` (a :func:`stamp`) is given, whose stamp equals it."""
     folder = Path(folder)
     try:
-        listed = json.loads((folder / MARKER).read_text())["files"]
+        marker = json.loads((folder / MARKER).read_text())
+        listed = marker["files"]
     except (OSError, ValueError, KeyError, TypeError):
+        return False
+    if made_by is not None and marker.get("stamp") != made_by:
         return False
     return isinstance(listed, dict) and listed == _file_sizes(folder)
 
@@ -124,13 +172,16 @@ def _swap_into_place(tmp: Path, target: Path, force: bool) -> None:
 
 
 @contextmanager
-def atomic_folder(target: str | os.PathLike, *, force: bool = False) -> Iterator[Path]:
+def atomic_folder(
+    target: str | os.PathLike, *, force: bool = False, made_by: dict | None = None
+) -> Iterator[Path]:
     """Fill a temporary folder (yielded) that becomes ``target`` when the block succeeds.
 
-    On success the marker is written last, the folder gets ``mkdir`` permissions (umask
-    respected) and replaces ``target`` (an existing one only with ``force``, else
-    :class:`FolderExistsError`, checked before and after the work). On any exception,
-    including an interrupt, the temporary folder is removed and ``target`` is untouched.
+    On success the marker is written last (with the stamp ``made_by``, when given), the
+    folder gets ``mkdir`` permissions (umask respected) and replaces ``target`` (an
+    existing one only with ``force``, else :class:`FolderExistsError`, checked before and
+    after the work). On any exception, including an interrupt, the temporary folder is
+    removed and ``target`` is untouched.
     """
     target = Path(target)
     if target.exists() and not force:
@@ -140,6 +191,8 @@ def atomic_folder(target: str | os.PathLike, *, force: bool = False) -> Iterator
     try:
         yield tmp
         marker = {"files": _file_sizes(tmp)}
+        if made_by is not None:
+            marker["stamp"] = made_by
         (tmp / MARKER).write_text(json.dumps(marker, indent=1, sort_keys=True) + "\n")
         os.chmod(tmp, 0o777 & ~_umask())
         _swap_into_place(tmp, target, force)
