@@ -114,6 +114,8 @@ def test_the_set_the_paths_and_the_reserve_motors(case):
 
 
 def test_parameters_follow_the_documented_mapping(case):
+    """The compiled muscle has the fitted optimal and tendon lengths (scaled by ``k``), the
+    fitted ``lmax`` and ``fpmax``, and ``F_max·cos α_0``."""
     _, _, path, _, summary, model = case
     osim = {m.name: m for m in OsimMuscleModel(path).muscles()}
     for p in summary.parameters:
@@ -122,12 +124,38 @@ def test_parameters_follow_the_documented_mapping(case):
         lo, hi = model.actuator_lengthrange[i]
         r0, r1 = model.actuator_gainprm[i, :2]
         optimal = (hi - lo) / (r1 - r0)  # what MuJoCo's muscle derives
-        assert optimal == pytest.approx(p.length_scale * m.optimal_fiber_length * cos, rel=1e-9)
-        assert lo - r0 * optimal == pytest.approx(p.length_scale * m.tendon_slack_length, rel=1e-9)
+        assert optimal == pytest.approx(p.length_scale * p.fit.optimal_length, rel=1e-9)
+        assert lo - r0 * optimal == pytest.approx(p.length_scale * p.fit.tendon_length, rel=1e-9)
         assert model.actuator_gainprm[i, 2] == pytest.approx(m.max_isometric_force * cos)
+        assert model.actuator_gainprm[i, [4, 5, 7, 8]] == pytest.approx(
+            [0.5, p.fit.lmax, p.fit.fpmax, 1.2])
         assert r0 < 1 < r1
     # on the fixture's own body the MTUs are as long as OpenSim's: no length scaling
     assert all(abs(p.length_scale - 1) < 1e-6 for p in summary.parameters[:4])
+
+
+def test_static_muscle_forces_follow_opensims(case):
+    """At OpenSim's own samples (one coordinate moved at a time, fibre and tendon in
+    equilibrium), the compiled MuJoCo muscle's tendon force at full activation and at rest
+    is within 5 % of ``F_max`` (RMS) of OpenSim's for every muscle, and no further than
+    the plain mapping's (a rigid tendon at slack length, MuJoCo's default curves).
+    Measured: 0.7-3.6 % with the fit, 1.0-27.4 % without."""
+    _, _, path, _, summary, model = case
+    source = OsimMuscleModel(path)
+    f_max = {m.name: m.max_isometric_force for m in source.muscles()}
+    params = {p.name: p for p in summary.parameters}
+    samples = source.force_length_samples(list(params))
+    for k, name in enumerate(samples.names):
+        i, p = model.actuator(name).id, params[name]
+        prm, lengthrange = model.actuator_gainprm[i, :9], model.actuator_lengthrange[i]
+        rest = np.array([-mujoco.mju_muscleBias(x, lengthrange, 0.0, prm)
+                         for x in samples.lengths[:, k] * p.length_scale])  # fmt: skip
+        active = rest + np.array([-mujoco.mju_muscleGain(x, 0.0, lengthrange, 0.0, prm)
+                                  for x in samples.lengths[:, k] * p.length_scale])  # fmt: skip
+        error = np.concatenate([active - samples.active[:, k], rest - samples.passive[:, k]])
+        assert np.sqrt(np.mean(error**2)) / f_max[name] < 0.05, name
+        assert np.sqrt(np.mean(error**2)) / f_max[name] == pytest.approx(p.fit.rms_after, abs=1e-6)
+        assert p.fit.rms_after <= p.fit.rms_before, name
 
 
 def test_muscles_pull_their_joints_the_right_way_and_simulate_stably(case):

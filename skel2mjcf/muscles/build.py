@@ -26,7 +26,13 @@ from skel2mjcf.convert.opensim_fit import Mapping, calibrate
 from skel2mjcf.mjcf.assemble import BuiltModel
 from skel2mjcf.mjcf.scene import configure_options
 from skel2mjcf.muscles.osim_muscles import OsimMuscle, OsimMuscleModel
-from skel2mjcf.muscles.parameters import MuscleParameters, muscle_parameters
+from skel2mjcf.muscles.parameters import (
+    FVMAX,
+    LMIN,
+    MuscleParameters,
+    fit_force_length,
+    muscle_parameters,
+)
 from skel2mjcf.muscles.patella import CoupledPatella, add_coupled_patellae
 from skel2mjcf.muscles.paths import PathStats, add_muscle_path
 from skel2mjcf.muscles.placement import LEG_BONES, body_placements, skel_bone_of
@@ -147,9 +153,14 @@ def add_muscles(
     stats = PathStats()
     names = tuple(add_muscle_path(spec, m, placements, stats) for m in muscles)
     sweep = sweep_tendons(spec.compile(), built.mapping, names, neutral_pose)
+    samples = source.force_length_samples([m.name for m in muscles])
     parameters = []
     for k, muscle in enumerate(muscles):
-        params = muscle_parameters(muscle, sweep.neutral[k], (sweep.minimum[k], sweep.maximum[k]))
+        fit = fit_force_length(muscle, samples.lengths[:, k], samples.active[:, k],
+                               samples.passive[:, k])  # fmt: skip
+        params = muscle_parameters(
+            muscle, sweep.neutral[k], (sweep.minimum[k], sweep.maximum[k]), fit
+        )
         _add_muscle_actuator(spec, params)
         parameters.append(params)
     crossed = tuple(sorted({dof for dofs in sweep.crossed for dof in dofs}))
@@ -171,7 +182,8 @@ def _add_muscle_actuator(spec: mujoco.MjSpec, params: MuscleParameters) -> None:
     )
     act.set_to_muscle(
         timeconst=list(params.timeconst), tausmooth=0.0, range=list(params.range),
-        force=params.force, vmax=params.vmax,
+        force=params.force, lmin=LMIN, lmax=params.lmax, vmax=params.vmax,
+        fpmax=params.fpmax, fvmax=FVMAX,
     )  # fmt: skip
     act.lengthrange = list(params.lengthrange)
     act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE  # an excitation, as MJCF's <muscle>

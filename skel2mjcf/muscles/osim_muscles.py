@@ -34,6 +34,8 @@ from skel2mjcf.motion.clip import MotionFileError
 
 #: MuJoCo's (and OpenSim's default) activation and deactivation time constants, s.
 DEFAULT_TIME_CONSTANTS = (0.01, 0.04)
+#: Values per coordinate of :meth:`OsimMuscleModel.force_length_samples`.
+FORCE_POSES = 9
 _QUADRANT_AXES = {"x": 0, "y": 1, "z": 2}
 
 
@@ -85,6 +87,18 @@ class OsimMuscle:
     def bodies(self) -> set[str]:
         """The OpenSim bodies its path points are on."""
         return {p.body for p in self.points}
+
+
+@dataclass(frozen=True)
+class ForceLengthSamples:
+    """Per pose (rows) and muscle (columns, in ``names`` order): the MTU length (m) and the
+    tendon force (N) at full activation (``active``) and at rest (``passive``), in the
+    OpenSim model's own lengths (:meth:`OsimMuscleModel.force_length_samples`)."""
+
+    names: tuple[str, ...]
+    lengths: np.ndarray
+    active: np.ndarray
+    passive: np.ndarray
 
 
 def _matrix(rotation) -> np.ndarray:
@@ -166,6 +180,37 @@ class OsimMuscleModel:
         self._model.equilibrateMuscles(self._state)
         self._model.realizeDynamics(self._state)
         return np.array([self._muscles[name].getTendonForce(self._state) for name in names])
+
+    def force_length_samples(self, names: list[str]) -> ForceLengthSamples:
+        """OpenSim's static force-length behaviour of muscles ``names``: at poses that move
+        one coordinate at a time (every unlocked rotational coordinate of a joint not on
+        ground) to :data:`FORCE_POSES` values over 90 % of its range, the others at 0, the
+        MTU lengths and the tendon forces at full activation and at rest (the muscle's
+        least activation), fibre and tendon in equilibrium."""
+        osim = self._osim
+        moving = [
+            name for name, coord in self._coords.items()
+            if not coord.get_locked() and name not in self.kinematics.couplers
+            and coord.getMotionType() == osim.Coordinate.Rotational
+            and coord.getJoint().getParentFrame().findBaseFrame().getName() != "ground"
+        ]  # fmt: skip
+        poses = [{}]
+        for name in moving:
+            lo, hi = self.coordinate_range(name)
+            middle, half = 0.5 * (lo + hi), 0.45 * (hi - lo)
+            poses += [{name: v} for v in np.linspace(middle - half, middle + half, FORCE_POSES)]
+        lengths = np.empty((len(poses), len(names)))
+        active, passive = np.empty_like(lengths), np.empty_like(lengths)
+        for row, values in enumerate(poses):
+            self.pose(values)
+            lengths[row] = [self.length(name) for name in names]
+            for level, out in ((1.0, active), (0.0, passive)):
+                for name in names:
+                    self._muscles[name].setActivation(self._state, level)
+                self._model.equilibrateMuscles(self._state)
+                self._model.realizeDynamics(self._state)
+                out[row] = [self._muscles[name].getTendonForce(self._state) for name in names]
+        return ForceLengthSamples(tuple(names), lengths, active, passive)
 
     def muscles(self) -> list[OsimMuscle]:
         """Every muscle of the model at the neutral pose (see module doc)."""
