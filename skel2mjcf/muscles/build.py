@@ -8,7 +8,8 @@ to the knee where the OpenSim model couples its patella (:mod:`~skel2mjcf.muscle
 it rebuilds the pose mapping and the keyframes), write sites, wrapping geoms and spatial
 tendons (:mod:`~skel2mjcf.muscles.paths`), sweep the tendons over the joint
 ranges (:mod:`~skel2mjcf.muscles.sampling`), add one ``<muscle>`` actuator per tendon with
-the mapped parameters (:mod:`~skel2mjcf.muscles.parameters`), and remove the torque
+the mapped parameters, its force-length shape fitted to OpenSim's static forces
+(:mod:`~skel2mjcf.muscles.parameters`), and remove the torque
 motors of the hinges a muscle crosses: the motors left are the reserve actuators of the
 DOFs no muscle crosses (arms, trunk, ...). The simulation options are set again (muscles
 have activation dynamics: the ``implicitfast`` integrator).
