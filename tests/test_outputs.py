@@ -14,7 +14,6 @@ from skel2mjcf.io.outputs import (
     FolderExistsError,
     atomic_folder,
     file_digest,
-    folder_stamp,
     is_complete,
     safe_name,
     source_digest,
@@ -96,8 +95,8 @@ def test_a_folder_is_kept_only_for_the_stamp_that_made_it(tmp_path):
     with atomic_folder(tmp_path / "run", made_by=made) as tmp:
         (tmp / "report.json").write_text("{}")
     folder = tmp_path / "run"
-    assert folder_stamp(folder) == made
-    assert json.loads((folder / MARKER).read_text())["files"] == {"report.json": 2}
+    marker = json.loads((folder / MARKER).read_text())
+    assert marker["stamp"] == made and marker["files"] == {"report.json": 2}
     assert is_complete(folder) and is_complete(folder, made)
     assert not is_complete(folder, stamp(clip=file_digest(clip), duration=[1.5], threads=2))
     clip.write_bytes(b"another motion")
@@ -106,5 +105,5 @@ def test_a_folder_is_kept_only_for_the_stamp_that_made_it(tmp_path):
     assert not is_complete(folder, other_build)
     with atomic_folder(tmp_path / "plain") as tmp:
         (tmp / "x.txt").write_text("x")
-    assert folder_stamp(tmp_path / "plain") is None
+    assert "stamp" not in json.loads((tmp_path / "plain" / MARKER).read_text())
     assert is_complete(tmp_path / "plain") and not is_complete(tmp_path / "plain", made)

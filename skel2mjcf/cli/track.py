@@ -97,7 +97,9 @@ class Job:
     made_by: dict | None = None  # its stamp (:func:`run_stamp`), which --resume compares
 
 
-#: The fields of a :class:`Job` that do not change what its run writes.
+#: The fields of a :class:`Job` that :func:`run_stamp` does not take as they are: where the
+#: clip lies and the run goes (not what it writes), the clip, planner and conversion (taken
+#: by content and settings), and the stamp itself.
 NOT_STAMPED = ("clip_path", "name", "out_dir", "force", "planner", "conversion", "made_by")
 
 

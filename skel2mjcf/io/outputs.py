@@ -131,15 +131,6 @@ def stamp(**parts: object) -> dict:
     return json.loads(json.dumps(made, sort_keys=True, default=str))
 
 
-def folder_stamp(folder: str | os.PathLike) -> dict | None:
-    """The stamp in ``folder``'s marker (None without one)."""
-    try:
-        found = json.loads((Path(folder) / MARKER).read_text()).get("stamp")
-    except (OSError, ValueError, AttributeError):
-        return None
-    return found if isinstance(found, dict) else None
-
-
 def is_complete(folder: str | os.PathLike, made_by: dict | None = None) -> bool:
     """True when ``folder`` holds a marker whose file list and sizes match its files and,
     when ``made_by`` (a :func:`stamp`) is given, whose stamp equals it."""

@@ -172,11 +172,12 @@ class OsimMuscleModel:
         the last :meth:`pose`."""
         return float(self._muscles[name].computeMomentArm(self._state, self._coords[coordinate]))
 
-    def isometric_forces(self, names: list[str]) -> np.ndarray:
-        """Tendon forces (N) of muscles ``names`` at full activation, at rest (fibre and
-        tendon in equilibrium) at the last :meth:`pose`."""
+    def isometric_forces(self, names: list[str], activation: float = 1.0) -> np.ndarray:
+        """Tendon forces (N) of muscles ``names`` at ``activation`` (full by default; 0 gives
+        the muscle's least), at rest (fibre and tendon in equilibrium) at the last
+        :meth:`pose`."""
         for name in names:
-            self._muscles[name].setActivation(self._state, 1.0)
+            self._muscles[name].setActivation(self._state, activation)
         self._model.equilibrateMuscles(self._state)
         self._model.realizeDynamics(self._state)
         return np.array([self._muscles[name].getTendonForce(self._state) for name in names])
@@ -204,12 +205,8 @@ class OsimMuscleModel:
         for row, values in enumerate(poses):
             self.pose(values)
             lengths[row] = [self.length(name) for name in names]
-            for level, out in ((1.0, active), (0.0, passive)):
-                for name in names:
-                    self._muscles[name].setActivation(self._state, level)
-                self._model.equilibrateMuscles(self._state)
-                self._model.realizeDynamics(self._state)
-                out[row] = [self._muscles[name].getTendonForce(self._state) for name in names]
+            active[row] = self.isometric_forces(names, 1.0)
+            passive[row] = self.isometric_forces(names, 0.0)
         return ForceLengthSamples(tuple(names), lengths, active, passive)
 
     def muscles(self) -> list[OsimMuscle]:

@@ -109,6 +109,13 @@ def _static_forces(lengths: np.ndarray, force: float, shape: np.ndarray) -> tupl
     return force * active_curve(fibre, lmax) + rest, rest
 
 
+def _mapped_shape(muscle: OsimMuscle) -> np.ndarray:
+    """The mapping's shape of ``muscle`` in OpenSim lengths (module doc): ``L0 = l_o·cos α_0``,
+    ``LT = l_s`` (m), MuJoCo's default ``lmax`` and ``fpmax``."""
+    optimal = muscle.optimal_fiber_length * np.cos(muscle.pennation_at_optimal)
+    return np.array([optimal, muscle.tendon_slack_length, LMAX, FPMAX])
+
+
 def fit_force_length(
     muscle: OsimMuscle, lengths: np.ndarray, active: np.ndarray, passive: np.ndarray
 ) -> ForceLengthFit:
@@ -117,8 +124,7 @@ def fit_force_length(
     module doc); samples OpenSim left non-finite are dropped."""
     cos_alpha = float(np.cos(muscle.pennation_at_optimal))
     force, f_max = muscle.max_isometric_force * cos_alpha, muscle.max_isometric_force
-    mapped = np.array([muscle.optimal_fiber_length * cos_alpha, muscle.tendon_slack_length,
-                       LMAX, FPMAX])  # fmt: skip
+    mapped = _mapped_shape(muscle)
     ok = np.isfinite(lengths) & np.isfinite(active) & np.isfinite(passive)
     lengths, wanted = lengths[ok], np.concatenate([active[ok], passive[ok]]) / f_max
     scale = np.array([mapped[0], mapped[0], 1.0, FPMAX])
@@ -170,12 +176,10 @@ def muscle_parameters(
     ``fit`` when given, else the mapping alone (see module doc)."""
     k = neutral_length / muscle.neutral_length
     cos_alpha = float(np.cos(muscle.pennation_at_optimal))
-    optimal = k * muscle.optimal_fiber_length * cos_alpha
-    tendon = k * muscle.tendon_slack_length
-    lmax, fpmax = LMAX, FPMAX
-    if fit is not None:
-        optimal, tendon = k * fit.optimal_length, k * fit.tendon_length
-        lmax, fpmax = fit.lmax, fit.fpmax
+    shape = _mapped_shape(muscle) if fit is None else (
+        fit.optimal_length, fit.tendon_length, fit.lmax, fit.fpmax)  # fmt: skip
+    optimal, tendon = float(k * shape[0]), float(k * shape[1])
+    lmax, fpmax = float(shape[2]), float(shape[3])
     r0 = float(np.clip((reached[0] - tendon) / optimal, RANGE_MARGIN, 1.0 - RANGE_MARGIN))
     r1 = max((reached[1] - tendon) / optimal, 1.0 + RANGE_MARGIN)
     return MuscleParameters(
