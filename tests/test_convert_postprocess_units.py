@@ -157,9 +157,9 @@ def test_brief_touches_carry_the_floor_where_no_foot_stays_down() -> None:
     assert fit_floor(steady, FPS).brief is False  # contacts found: no touches looked for
 
 
-def test_one_stance_gives_the_mean_of_its_lowest_points() -> None:
+def test_one_stance_gives_the_middle_of_its_lowest_points() -> None:
     """Both feet standing together (a squat), the right 1 cm up, the left 5 mm up at its
-    lowest: one stance, so no drift can be seen; the floor is their mean, 7.5 mm."""
+    lowest: one stance, so no drift can be seen; the floor is halfway between, 7.5 mm."""
     n = 100
     feet = _feet(n, (0, 20, 80, 0.01), (1, 20, 80, lambda f: np.where(f == 79, 0.005, 0.02)))
     fit = fit_floor(feet, FPS)
@@ -178,10 +178,24 @@ def test_two_separate_steps_give_the_line_through_them() -> None:
     np.testing.assert_allclose(fit.offset, 0.00025 * (np.arange(n) - 10), atol=1e-12)
 
 
+def test_the_line_keeps_the_worst_step_nearest() -> None:
+    """Four separate steps 30 frames apart, the last 12 mm above the others: the least-
+    squares line would leave the third 4.8 mm under it; the floor is the line whose worst
+    step is least off, by hand: 4 mm at the first, third and fourth steps, with alternating
+    signs, and the second on it."""
+    n = 130
+    feet = _feet(n, (0, 10, 25, 0.0), (1, 40, 55, 0.0), (0, 70, 85, 0.0), (1, 100, 115, 0.012))
+    fit = fit_floor(feet, FPS)
+    assert [c.lowest for c in fit.steps] == [10, 40, 70, 100] and fit.drifts is True
+    np.testing.assert_allclose(fit.offset, -0.004 + 0.004 * (np.arange(n) - 10) / 30, atol=1e-9)
+    lows = np.array([0.0, 0.0, 0.0, 0.012]) - fit.offset[[10, 40, 70, 100]]
+    np.testing.assert_allclose(lows, [0.004, 0.0, -0.004, 0.004], atol=1e-9)
+
+
 @pytest.mark.parametrize("left_low", [55, 56])
-def test_two_stances_low_at_one_frame_give_their_mean(left_low: int) -> None:
+def test_two_stances_low_at_one_frame_give_their_middle(left_low: int) -> None:
     """Two stances that overlap by a fifth (so they are separate), both lowest at frame 55
-    (0 and 2 mm): nothing gives a slope, the floor is their mean; with the left foot
+    (0 and 2 mm): nothing gives a slope, the floor is halfway between; with the left foot
     lowest one frame later, the line goes through both points."""
     n = 120
     feet = _feet(

@@ -10,12 +10,13 @@
   and still, whatever the activity), less those on props (a box, a step). IK and RRA
   results drift up or down by centimetres over a trial (Hamner's RRA running trial sinks
   about 2 cm a step), so one shift cannot put every step on the floor: where the contacts
-  make at least two separate stances, the shift is the least-squares straight line through
-  their lowest points over time (a line has no kink to turn into a root acceleration, and
-  it leaves the left-right differences of a walk alone: a curve through every step would
-  have to jump between overlapping stances). Where they make one stance (a squat, a
-  balance task on both feet, standing after a landing) nothing says how the floor drifts:
-  the shift is the constant mean of their lowest points. Contacts cut by the clip's ends
+  make at least two separate stances, the shift is the straight line through their lowest
+  points over time that keeps the worst of them nearest it (a Chebyshev fit: the figure a
+  contact-phase floor error is judged by; a line has no kink to turn into a root
+  acceleration, and it leaves the left-right differences of a walk alone: a curve through
+  every step would have to jump between overlapping stances). Where they make one stance
+  (a squat, a balance task on both feet, standing after a landing) nothing says how the
+  floor drifts: the shift is the constant halfway between their lowest and highest. Contacts cut by the clip's ends
   are left out when at least three whole ones remain, and always when their lowest point
   lies within ``MIN_STEP_S`` of the cut: a foot landing as the clip ends has only touched
   with its heel, a foot leaving as it starts only with its toes, and both sit higher than
@@ -44,6 +45,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.optimize import linprog
 from scipy.signal import butter, filtfilt
 
 from skel2mjcf.convert.contacts import (
@@ -186,7 +188,7 @@ def fit_floor(feet: np.ndarray, fps: float) -> FloorFit:
         return FloorFit(np.full(n, feet[..., 1].min()), (), tuple(props), False)
     heights = np.array([c.height for c in steps])
     if len(stances(steps)) < 2:
-        return FloorFit(np.full(n, heights.mean()), tuple(steps), tuple(props), False, brief)
+        return FloorFit(_midrange(heights, n), tuple(steps), tuple(props), False, brief)
     frames = np.array([c.lowest for c in steps])
     return FloorFit(_trend(frames, heights, n), tuple(steps), tuple(props), True, brief)
 
@@ -198,13 +200,33 @@ def floor_offset(clip: MotionClip, model: SkelModel, feet: np.ndarray | None = N
     return fit_floor(feet, clip.fps).offset
 
 
+def _midrange(heights: np.ndarray, n: int) -> np.ndarray:
+    """(n,) the constant whose largest distance from ``heights`` is least."""
+    return np.full(n, (heights.min() + heights.max()) / 2)
+
+
 def _trend(frames: np.ndarray, heights: np.ndarray, n: int) -> np.ndarray:
-    """(n,) least-squares straight line through ``heights`` at ``frames`` (all at one
-    frame: constant)."""
+    """(n,) the straight line through ``heights`` at ``frames`` whose largest distance
+    from them is least (a Chebyshev fit: minimise ``t`` over ``a, b, t`` subject to
+    ``±(a + b·x - heights) <= t``, a linear programme, ``x`` the frames centred and
+    scaled to a span of 1); all at one frame, or should the programme fail, the constant
+    :func:`_midrange`."""
     if np.ptp(frames) == 0:
-        return np.full(n, heights.mean())
-    slope, intercept = np.polyfit(frames, heights, 1)
-    return intercept + slope * np.arange(n)
+        return _midrange(heights, n)
+    centre, span = frames.mean(), np.ptp(frames)
+    x = (frames - centre) / span
+    line = np.column_stack([np.ones_like(x), x])
+    slack = -np.ones((len(x), 1))
+    found = linprog(
+        c=[0.0, 0.0, 1.0],
+        A_ub=np.block([[line, slack], [-line, slack]]),
+        b_ub=np.concatenate([heights, -heights]),
+        bounds=[(None, None)] * 3,
+    )
+    if not found.success:
+        return _midrange(heights, n)
+    a, b, _ = found.x
+    return a + b * (np.arange(n) - centre) / span
 
 
 def facing_directions(joints: np.ndarray) -> np.ndarray:
