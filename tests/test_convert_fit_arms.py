@@ -20,8 +20,9 @@ from skel2mjcf.skel.forward import SkelReference, axis_angle_rotation
 from skel2mjcf.skel.skeleton import DOF_RANGES, JOINT_NAMES, NUM_DOFS
 
 #: The bones the OpenSim conversion fits (radius and hand are not).
-BONES = np.array([J[name] for name in JOINT_NAMES if not name.startswith(("radius", "hand",
-                                                                          "lumbar"))])
+BONES = np.array(
+    [J[name] for name in JOINT_NAMES if not name.startswith(("radius", "hand", "lumbar"))]
+)
 PAIRS = np.array([(J[a], J[b]) for _, a, b in LONG_BONES])
 #: The DOFs the conversion fits for a model with arms: root, legs, spine, head, shoulder
 #: and elbow.
@@ -104,7 +105,8 @@ def test_an_arm_beyond_the_shoulder_ranges_leaves_the_trunk_alone(reference) -> 
     turned = Targets(targets.bones, rotations, targets.pairs, targets.directions,
                      targets.root, targets.base, targets.free)  # fmt: skip
     initial = np.concatenate([targets.base, np.zeros((40, 3))], axis=1)
-    errors = _orientation_errors(reference, turned,
-                                 fit_body_then_arms(reference, np.zeros(10), turned, initial))
+    errors = _orientation_errors(
+        reference, turned, fit_body_then_arms(reference, np.zeros(10), turned, initial)
+    )
     assert errors[:, ~arms].max() < 0.1
     assert errors[:, arms].max() > 10.0

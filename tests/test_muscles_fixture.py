@@ -128,7 +128,8 @@ def test_parameters_follow_the_documented_mapping(case):
         assert lo - r0 * optimal == pytest.approx(p.length_scale * p.fit.tendon_length, rel=1e-9)
         assert model.actuator_gainprm[i, 2] == pytest.approx(m.max_isometric_force * cos)
         assert model.actuator_gainprm[i, [4, 5, 7, 8]] == pytest.approx(
-            [0.5, p.fit.lmax, p.fit.fpmax, 1.2])
+            [0.5, p.fit.lmax, p.fit.fpmax, 1.2]
+        )
         assert r0 < 1 < r1
     # on the fixture's own body the MTUs are as long as OpenSim's: no length scaling
     assert all(abs(p.length_scale - 1) < 1e-6 for p in summary.parameters[:4])

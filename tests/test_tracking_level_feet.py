@@ -22,6 +22,7 @@ from skel2mjcf.tracking.controller import floor_contacts
 from skel2mjcf.tracking.reference import SEATED_BODIES, body_frames, floor_lift, followed_path
 from skel2mjcf.tracking.stance import (
     PLANTED_HEIGHT,
+    STANCE_HEIGHT,
     STANDING_TIME,
     _box_normal,
     _foot_box,
@@ -75,6 +76,26 @@ def test_a_standing_body_gets_its_feet_flat_and_a_brief_stand_does_not() -> None
     assert not standing_still(frames[2][:brief], frames[0][:brief], feet, DT).any()
     short = level_feet(model, body.mapping, qpos[:brief], body_frames(model, qpos[:brief]), DT)
     np.testing.assert_array_equal(short, qpos[:brief])
+
+
+def test_a_heel_raised_stand_is_levelled_only_where_it_stays_standing() -> None:
+    """Heels raised 9° (a push-off's start), standing on the toes: on the floor the feet are
+    turned flat about the ankles, which lifts their lowest point by 2-3 cm, within
+    ``STANCE_HEIGHT``; 1 cm above it (the IK's feet before a jump) the same turn would
+    lift them out of every stance test, and the feet are left as they were."""
+    body = walk_body()
+    steps = round(1.5 * STANDING_TIME / DT)
+    model, qpos = _turned_stand(steps, 0.0, np.radians(-9.0))
+    feet = [model.body(f"{b}_{side}").id for b in FOOT for side in SIDES]
+    assert _box_tilts(model, qpos[0]).min() > np.radians(8.0)
+    levelled = level_feet(model, body.mapping, qpos, body_frames(model, qpos), DT)
+    assert _box_tilts(model, levelled[steps // 2]).max() < np.radians(0.5)
+    lifted = body_frames(model, levelled)[2][steps // 2, feet].min()
+    assert 0.02 < lifted < STANCE_HEIGHT
+    qpos[:, 2] += 0.01
+    np.testing.assert_array_equal(
+        level_feet(model, body.mapping, qpos, body_frames(model, qpos), DT), qpos
+    )
 
 
 def test_a_body_standing_above_the_floor_is_lowered_onto_it() -> None:

@@ -380,7 +380,9 @@ def fit_opensim_motion(
 
 
 def shoulder_angles(
-    reference: SkelReference, betas: np.ndarray, poses: np.ndarray,
+    reference: SkelReference,
+    betas: np.ndarray,
+    poses: np.ndarray,
     humeri: dict[str, np.ndarray],
 ) -> dict[str, np.ndarray]:
     """Per side of ``humeri`` (side → (N, 3, 3), the humerus orientations wanted, SKEL's

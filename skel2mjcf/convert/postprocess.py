@@ -16,14 +16,14 @@
   acceleration, and it leaves the left-right differences of a walk alone: a curve through
   every step would have to jump between overlapping stances). Where they make one stance
   (a squat, a balance task on both feet, standing after a landing) nothing says how the
-  floor drifts: the shift is the constant halfway between their lowest and highest. Contacts cut by the clip's ends
-  are left out when at least three whole ones remain, and always when their lowest point
-  lies within ``MIN_STEP_S`` of the cut: a foot landing as the clip ends has only touched
-  with its heel, a foot leaving as it starts only with its toes, and both sit higher than
-  the foot flat on the floor. Where no foot stays down ``MIN_STEP_S`` (a sprint, whose
-  feet touch for about 0.1 s), the same goes for the brief touches of ``BRIEF_STEP_S`` and
-  more: a 9 m/s sprint sinks 5 cm over its five touches in 1.3 s, which the clip's lowest
-  point alone would leave floating above the floor.
+  floor drifts: the shift is the constant halfway between their lowest and highest.
+  Contacts cut by the clip's ends are left out when at least three whole ones remain, and
+  always when their lowest point lies within ``MIN_STEP_S`` of the cut: a foot landing as
+  the clip ends has only touched with its heel, a foot leaving as it starts only with its
+  toes, and both sit higher than the foot flat on the floor. Where no foot stays down
+  ``MIN_STEP_S`` (a sprint, whose feet touch for about 0.1 s), the same goes for the brief
+  touches of ``BRIEF_STEP_S`` and more: a 9 m/s sprint sinks 5 cm over its five touches in
+  1.3 s, which the clip's lowest point alone would leave floating above the floor.
 * :func:`treadmill_guess` / :func:`add_belt` — a trial whose pelvis hardly travels while
   the feet on the floor move backwards at one steady speed is a treadmill trial; adding the
   belt speed along the walking direction turns it into overground motion. The speed is the

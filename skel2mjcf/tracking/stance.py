@@ -49,7 +49,13 @@ and the centre of mass 10 cm ahead of the only contact, which no ankle torque ca
 walk's double support is not), before the reference is lifted out of the floor: it turns
 the ankle and subtalar joints until the box's face nearest the floor lies flat
 (:func:`level_normals`; a pitch beyond :data:`LEVEL_PITCH`, a heel strike's or a
-push-off's, is blended out, and so is a roll beyond :data:`LEVEL_ROLL`).
+push-off's, is blended out, and so is a roll beyond :data:`LEVEL_ROLL`). A turn that would
+lift a foot's lowest point :data:`STANCE_HEIGHT` or more above its support is not made: a
+foot turned about its ankle rises where it stands on its toes, and OpenCap drop jumps rise
+onto the balls of the feet before leaving the box, 1-2 cm above it in the IK, where levelling
+lifted them 3-7 cm, out of every stance test, and left the push-off to the residual (the
+reference's residual force over the three drop jumps of subject 4 fell from 12.4-15.8 to
+7.2-9.7 % BW without those turns).
 """
 
 from __future__ import annotations
@@ -58,6 +64,7 @@ import mujoco
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
+from skel2mjcf.mjcf.scene import geom_lowest_z
 from skel2mjcf.motion.contact import true_runs
 from skel2mjcf.tracking.balance import FOOT, IK_ITERATIONS, IK_LEG_DOFS, SIDES, LegSolver
 
@@ -300,6 +307,13 @@ def _smoothly_changed(
     return out
 
 
+def _lowest(model: mujoco.MjModel, data: mujoco.MjData, geoms: list[int]) -> float:
+    """Lowest world z (m) of ``geoms`` at the configuration in ``data`` (kinematics run
+    here)."""
+    mujoco.mj_kinematics(model, data)
+    return min(geom_lowest_z(model, data, g) for g in geoms)
+
+
 def level_feet(
     model: mujoco.MjModel,
     mapping,
@@ -310,9 +324,10 @@ def level_feet(
     """``qpos`` (T, nq) with the feet of a standing body (:func:`standing_still`) turned at
     their ankle and subtalar joints so that each calcaneus box stands flat (:func:`level_normals`;
     see the module doc), by :data:`IK_ITERATIONS` Gauss-Newton steps on the box's normal
-    (within the joints' ranges), the changes smoothed in time (:data:`SMOOTHING`); the rest
-    of the leg is left alone (a straight knee in quiet standing is at its limit, where the
-    whole leg's inverse kinematics is singular). Arguments as for :func:`planted_stance`."""
+    (within the joints' ranges), none that lifts the foot out of its stance, the changes
+    smoothed in time (:data:`SMOOTHING`); the rest of the leg is left alone (a straight
+    knee in quiet standing is at its limit, where the whole leg's inverse kinematics is
+    singular). Arguments as for :func:`planted_stance`."""
     frame_pos, frame_mat, clearance = frames
     change = np.zeros((len(qpos), model.nv))
     legs = [LegSolver(model, mapping, side) for side in SIDES]
@@ -320,9 +335,11 @@ def level_feet(
     data = mujoco.MjData(model)
     jac = np.zeros((3, model.nv))
     standing = standing_still(clearance, frame_pos, feet, dt)
-    for leg in legs:
+    for leg, bodies in zip(legs, feet, strict=True):
         geom = _foot_box(model, leg.body)
         normals, targets = level_normals(model, leg.body, frame_mat[:, leg.body])
+        colliding = [g for g in np.flatnonzero(np.isin(model.geom_bodyid, bodies))
+                     if model.geom_contype[g] or model.geom_conaffinity[g]]  # fmt: skip
         rows = np.flatnonzero(
             standing & (np.linalg.norm(np.cross(normals, targets), axis=1) > 1e-6)
         )
@@ -333,6 +350,7 @@ def level_feet(
         low, high = leg.low[joints], leg.high[joints]
         for i in rows:
             data.qpos[:] = qpos[i]
+            before = _lowest(model, data, colliding)
             for _ in range(IK_ITERATIONS):
                 mujoco.mj_kinematics(model, data)
                 mujoco.mj_comPos(model, data)
@@ -343,5 +361,8 @@ def level_feet(
                 across = np.eye(3) - np.outer(normal, normal)
                 step = np.linalg.lstsq(across @ jac[:, vel], across @ turn, rcond=None)[0]
                 data.qpos[adr] = np.clip(data.qpos[adr] + step, low, high)
-            change[i, vel] = data.qpos[adr] - qpos[i, adr]
+            # a turn that lifts the foot out of its stance is not made (see the module doc)
+            lifted = _lowest(model, data, colliding) - before
+            if clearance[i, bodies].min() + lifted < STANCE_HEIGHT:
+                change[i, vel] = data.qpos[adr] - qpos[i, adr]
     return _smoothly_changed(qpos, change, legs, dt)
