@@ -78,11 +78,13 @@ def test_a_standing_body_gets_its_feet_flat_and_a_brief_stand_does_not() -> None
     np.testing.assert_array_equal(short, qpos[:brief])
 
 
-def test_a_heel_raised_stand_is_levelled_only_where_it_stays_standing() -> None:
+def test_a_stand_on_the_toes_is_levelled_only_where_it_stays_standing() -> None:
     """Heels raised 9° (a push-off's start), standing on the toes: on the floor the feet are
     turned flat about the ankles, which lifts their lowest point by 2-3 cm, within
     ``STANCE_HEIGHT``; 1 cm above it (the IK's feet before a jump) the same turn would
-    lift them out of every stance test, and the feet are left as they were."""
+    lift them out of every stance test, and the feet are left as they were. Feet on their
+    heels (toes 9° up) 2.5 cm above the floor are turned flat though that lifts them
+    past ``STANCE_HEIGHT``: the standing body is lowered onto them afterwards."""
     body = walk_body()
     steps = round(1.5 * STANDING_TIME / DT)
     model, qpos = _turned_stand(steps, 0.0, np.radians(-9.0))
@@ -96,6 +98,11 @@ def test_a_heel_raised_stand_is_levelled_only_where_it_stays_standing() -> None:
     np.testing.assert_array_equal(
         level_feet(model, body.mapping, qpos, body_frames(model, qpos), DT), qpos
     )
+    model, qpos = _turned_stand(steps, 0.0, np.radians(9.0))
+    qpos[:, 2] += 0.025
+    levelled = level_feet(model, body.mapping, qpos, body_frames(model, qpos), DT)
+    assert _box_tilts(model, levelled[steps // 2]).max() < np.radians(0.5)
+    assert body_frames(model, levelled)[2][steps // 2, feet].min() > STANCE_HEIGHT
 
 
 def test_a_body_standing_above_the_floor_is_lowered_onto_it() -> None:

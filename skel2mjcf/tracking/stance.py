@@ -49,13 +49,15 @@ and the centre of mass 10 cm ahead of the only contact, which no ankle torque ca
 walk's double support is not), before the reference is lifted out of the floor: it turns
 the ankle and subtalar joints until the box's face nearest the floor lies flat
 (:func:`level_normals`; a pitch beyond :data:`LEVEL_PITCH`, a heel strike's or a
-push-off's, is blended out, and so is a roll beyond :data:`LEVEL_ROLL`). A turn that would
-lift a foot's lowest point :data:`STANCE_HEIGHT` or more above its support is not made: a
-foot turned about its ankle rises where it stands on its toes, and OpenCap drop jumps rise
-onto the balls of the feet before leaving the box, 1-2 cm above it in the IK, where levelling
-lifted them 3-7 cm, out of every stance test, and left the push-off to the residual (the
-reference's residual force over the three drop jumps of subject 4 fell from 12.4-15.8 to
-7.2-9.7 % BW without those turns).
+push-off's, is blended out, and so is a roll beyond :data:`LEVEL_ROLL`). A foot standing on
+its toes (its toes lower than its calcaneus) is not turned where the turn would lift it
+:data:`STANCE_HEIGHT` or more above its support: turned about the ankle, it rises where it
+stands. OpenCap drop jumps rise onto the balls of the feet before leaving the box, 1-2 cm
+above it in the IK, where levelling lifted them 3-7 cm, out of every stance test, and left
+the push-off to the residual (the reference's residual force over the three drop jumps of
+subject 4 fell from 12.4-15.8 to 7.2-9.7 % BW without those turns). A foot on its heel
+(subject 4's seated feet, toes 5 cm up) is levelled whatever it lifts: the standing body
+is lowered onto it afterwards.
 """
 
 from __future__ import annotations
@@ -324,7 +326,7 @@ def level_feet(
     """``qpos`` (T, nq) with the feet of a standing body (:func:`standing_still`) turned at
     their ankle and subtalar joints so that each calcaneus box stands flat (:func:`level_normals`;
     see the module doc), by :data:`IK_ITERATIONS` Gauss-Newton steps on the box's normal
-    (within the joints' ranges), none that lifts the foot out of its stance, the changes
+    (within the joints' ranges), none that lifts a foot on its toes out of its stance, the changes
     smoothed in time (:data:`SMOOTHING`); the rest of the leg is left alone (a straight
     knee in quiet standing is at its limit, where the whole leg's inverse kinematics is
     singular). Arguments as for :func:`planted_stance`."""
@@ -361,8 +363,9 @@ def level_feet(
                 across = np.eye(3) - np.outer(normal, normal)
                 step = np.linalg.lstsq(across @ jac[:, vel], across @ turn, rcond=None)[0]
                 data.qpos[adr] = np.clip(data.qpos[adr] + step, low, high)
-            # a turn that lifts the foot out of its stance is not made (see the module doc)
+            # a foot on its toes is not turned out of its stance (see the module doc)
+            calcaneus, toes = clearance[i, bodies]
             lifted = _lowest(model, data, colliding) - before
-            if clearance[i, bodies].min() + lifted < STANCE_HEIGHT:
+            if toes >= calcaneus or toes + lifted < STANCE_HEIGHT:
                 change[i, vel] = data.qpos[adr] - qpos[i, adr]
     return _smoothly_changed(qpos, change, legs, dt)
