@@ -10,7 +10,18 @@ A regulator is first computed on ``A`` and ``B`` linearized every ``settings.str
 and interpolated in between (:func:`~.lqr.lqr_gains`), at a fraction of the cost. Where
 that one falls, it and every regulator after it are computed again with every step
 linearized: the 10 s Hamner run is held by the second regulator linearized at every step,
-by none on interpolated ``A`` and ``B``.
+by none on interpolated ``A`` and ``B``. Where every one of them falls, they are all
+computed once more on a wider finite-difference step, :data:`WIDE_EPSILON` instead of the
+settings' ``epsilon`` (1e-6). A contact a fraction of a millimetre into its support makes a
+step's dynamics stiff and nonsmooth there, and Jacobians taken 1e-6 apart describe that
+point alone: on OpenCap subject 4's second drop jump, standing on its box, ``A`` differed
+by up to 4e3 between the assisted run's state and the closed loop's 0.3 mm away, the
+regulator's own linear model stretched one mode ninefold in a step (the spectral radius of
+``A + B·K`` 9.3), and the closed loop kicked the right leg 12 cm off the box within 20 ms.
+Taken 1e-4 apart the differences average over the states the closed loop visits, and that
+clip's second regulator holds; as the first choice the wider step made three of the same
+subject's squats and sit-to-stands fall that 1e-6 holds (docs/experiments.md), so it comes
+only after.
 
 Where the kept regulator fell, or held but strayed from the assisted run (its bodies
 :data:`STRAYED` from the run's on average somewhere), it is refined by iLQR steps
@@ -22,9 +33,10 @@ assisted run (the ``target`` of :func:`~.lqr.lqr_gains`). The new feed-forward i
 the :data:`LINE_STEPS` fractions in turn (a line search); a refinement is kept at the
 first that holds longer, or as long with a smaller error, and the steps stop at one that
 none does. The policy's ``choice`` lists each refinement: where it joined, its step, how
-long it held, its error and whether it was kept. OpenCap subject 4's asymmetric
-sit-to-stand, whose regulators all fall by 1.64 s, holds its first 3 s after one step
-(68.5 mm) and comes to 49.2 mm after three (docs/corpus.md).
+long it held, its error and whether it was kept; a refinement linearizes on its
+regulator's step. OpenCap subject 4's asymmetric sit-to-stand, whose regulators all fell
+by 1.64 s, held its first 3 s after one step (68.5 mm) and came to 49.2 mm after three
+(docs/corpus.md).
 """
 
 from __future__ import annotations
@@ -55,6 +67,9 @@ STRAYED = 0.03
 #: Where a run that fell never strayed, its refinement joins the assisted run this many
 #: steps before the fall.
 BEFORE_FALL = 50
+#: The finite-difference step (tangent-space units and motor controls) of the
+#: linearizations tried again where every regulator fell (see the module docstring).
+WIDE_EPSILON = 1e-4
 
 
 @dataclass(frozen=True)
@@ -133,42 +148,51 @@ class StabilizedRun:
         known = None if problem.watched is None else problem.watched.jacobians(nominal)
         self.layout, dt, tried = layout, model.opt.timestep, []
         say, report, best = problem.say, problem.progress, None
-        attempts = deque((index, weights, settings.stride)
+        attempts = deque((index, replace(settings, weights=(weights,)))
                          for index, weights in enumerate(settings.weights))  # fmt: skip
+        widened = False
         while attempts:
-            index, weights, stride = attempts.popleft()
-            number = index + 1
-            self.policy = LqrPolicy(model, layout, nominal,
-                                    replace(settings, weights=(weights,), stride=stride),
+            index, one = attempts.popleft()
+            number, weights, stride = index + 1, one.weights[0], one.stride
+            self.policy = LqrPolicy(model, layout, nominal, one,
                                     _linearized(report, f"regulator {number}", nominal),
-                                    known)  # fmt: skip
+                                    known if one.epsilon == settings.epsilon else None)  # fmt: skip
             run = self._trial(model, layout, assisted)
             held, error = run.held, run.error
             tried.append(
                 {
                     **weights.report(),
                     "steps_between_linearizations": stride,
+                    "finite_difference_step": one.epsilon,
                     "held_s": round(held * dt, 4),
                     "mean_joint_error_mm": round(error, 3),
                 }
             )
             if say is not None:
                 every = f", every {stride} steps linearized" if stride > 1 else ""
+                wide = f", step {one.epsilon:g}" if one.epsilon != settings.epsilon else ""
                 say(f"regulator {number}/{len(settings.weights)} "
-                    f"({', '.join(f'{k} {v:g}' for k, v in weights.report().items())}{every}): "
+                    f"({', '.join(f'{k} {v:g}' for k, v in weights.report().items())}"
+                    f"{every}{wide}): "
                     f"held {held * dt:.2f}/{self.n_steps * dt:.2f} s, {error:.1f} mm")  # fmt: skip
             if best is None or held > best[0].held:
-                best = (run, len(tried), self.policy, weights)
+                best = (run, len(tried), self.policy, one)
             if held == self.n_steps:
                 break
             if stride > 1:
                 # a regulator on interpolated A and B that falls: this one again and all the
                 # others with every step linearized
-                attempts = deque([(index, weights, 1)]
-                                 + [(i, w, 1) for i, w, _ in attempts])  # fmt: skip
-        run, kept, self.policy, weights = best
+                attempts = deque([(index, replace(one, stride=1))]
+                                 + [(i, replace(o, stride=1)) for i, o in attempts])  # fmt: skip
+            if not attempts and not widened and settings.epsilon < WIDE_EPSILON:
+                # every regulator fell: all of them again on the wider step
+                widened = True
+                attempts = deque((i, replace(settings, weights=(w,), stride=1,
+                                             epsilon=WIDE_EPSILON))
+                                 for i, w in enumerate(settings.weights))  # fmt: skip
+        run, kept, self.policy, one = best
         refinements: list[dict] = []
-        refined = replace(settings, weights=(weights,), stride=1)
+        refined = replace(one, stride=1)
         for number in range(1, REFINEMENTS + 1 if run.strayed else 0):
             joined, join = run.joined(nominal)
             progress = _linearized(report, f"refinement {number}", nominal)

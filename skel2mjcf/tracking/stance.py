@@ -55,7 +55,7 @@ its toes (its toes lower than its calcaneus) is not turned where the turn would 
 stands. OpenCap drop jumps rise onto the balls of the feet before leaving the box, 1-2 cm
 above it in the IK, where levelling lifted them 3-7 cm, out of every stance test, and left
 the push-off to the residual (the reference's residual force over the three drop jumps of
-subject 4 fell from 12.4-15.8 to 7.2-9.7 % BW without those turns). A foot on its heel
+subject 4 fell from 12.4-15.8 to 7.2-10.8 % BW without those turns). A foot on its heel
 (subject 4's seated feet, toes 5 cm up) is levelled whatever it lifts: the standing body
 is lowered onto it afterwards.
 """
@@ -326,10 +326,10 @@ def level_feet(
     """``qpos`` (T, nq) with the feet of a standing body (:func:`standing_still`) turned at
     their ankle and subtalar joints so that each calcaneus box stands flat (:func:`level_normals`;
     see the module doc), by :data:`IK_ITERATIONS` Gauss-Newton steps on the box's normal
-    (within the joints' ranges), none that lifts a foot on its toes out of its stance, the changes
-    smoothed in time (:data:`SMOOTHING`); the rest of the leg is left alone (a straight
-    knee in quiet standing is at its limit, where the whole leg's inverse kinematics is
-    singular). Arguments as for :func:`planted_stance`."""
+    (within the joints' ranges; none that lifts a foot on its toes out of its stance), the
+    changes smoothed in time (:data:`SMOOTHING`); the rest of the leg is left alone (a
+    straight knee in quiet standing is at its limit, where the whole leg's inverse
+    kinematics is singular). Arguments as for :func:`planted_stance`."""
     frame_pos, frame_mat, clearance = frames
     change = np.zeros((len(qpos), model.nv))
     legs = [LegSolver(model, mapping, side) for side in SIDES]
