@@ -20,6 +20,7 @@ from skel2mjcf.tracking.consistency import PASSES
 from skel2mjcf.tracking.layout import ModelLayout
 from skel2mjcf.tracking.lqr import (
     DEFAULT_WEIGHTS,
+    LINEARIZATION_STRIDE,
     LqrSettings,
     LqrWeights,
     Nominal,
@@ -31,6 +32,7 @@ from skel2mjcf.tracking.lqr import (
     state_difference,
     transition_jacobians,
 )
+from skel2mjcf.tracking.lqr_planner import WIDE_EPSILON
 from skel2mjcf.tracking.tracker import scene_model
 
 SLICE = 0.5  # s of the walk tracked
@@ -273,19 +275,25 @@ def test_a_falling_regulator_gives_way_to_the_next() -> None:
     assert again["steps_between_linearizations"] == kept["steps_between_linearizations"] == 1
     assert first["velocity"] == again["velocity"] == rash.velocity != kept["velocity"]
     assert first["held_s"] < 0.8 and again["held_s"] < 0.8 and kept["held_s"] == 0.8
+    # one held: no regulator on the wider finite-difference step
+    assert {t["finite_difference_step"] for t in choice["tried"]} == {settings.epsilon}
 
 
 def test_a_regulator_that_falls_is_refined() -> None:
     """When every regulator falls, iLQR steps around the one that held longest follow: its
     own run joined to the assisted run where it strayed, linearized again with the cost
     measured from the assisted run; each kept step holds longer or errs less than the one
-    before. On the walk with only a far too strong regulator (it falls at 0.67 s), the
-    first step holds the body to the end, and the tracker's run is the refined
-    regulator's."""
+    before. On the walk with only a far too strong regulator (it falls at 0.67 s, on
+    interpolated ``A`` and ``B``, with every step linearized and on the wider
+    finite-difference step too), the first step holds the body to the end, and the
+    tracker's run is the refined regulator's."""
     rash = LqrWeights(velocity=10.0, control=1e-3, hinge=1e4)
     result = track(walk(), walk_body(), residual=False, duration=0.8,
                    planner=LqrPlanner(LqrSettings(weights=(rash,))))  # fmt: skip
     choice = tracking_report(result)["planner_choice"]
+    steps = [(t["steps_between_linearizations"], t["finite_difference_step"])
+             for t in choice["tried"]]  # fmt: skip
+    assert steps == [(LINEARIZATION_STRIDE, 1e-6), (1, 1e-6), (1, WIDE_EPSILON)]
     held = max(tried["held_s"] for tried in choice["tried"])
     first = choice["refinements"][0]
     assert held < 0.8 and first["kept"] and first["held_s"] == 0.8
