@@ -19,9 +19,9 @@ by up to 4e3 between the assisted run's state and the closed loop's 0.3 mm away,
 regulator's own linear model stretched one mode ninefold in a step (the spectral radius of
 ``A + B·K`` 9.3), and the closed loop kicked the right leg 12 cm off the box within 20 ms.
 Taken 1e-4 apart the differences average over the states the closed loop visits, and that
-clip's second regulator holds; as the first choice the wider step made three of the same
-subject's squats and sit-to-stands fall that 1e-6 holds (docs/experiments.md), so it comes
-only after.
+clip's first regulator on the wider step holds; as the first choice the wider step made
+three of the same subject's squats and sit-to-stands fall that 1e-6 holds
+(docs/experiments.md), so it comes only after.
 
 Where the kept regulator fell, or held but strayed from the assisted run (its bodies
 :data:`STRAYED` from the run's on average somewhere), it is refined by iLQR steps
