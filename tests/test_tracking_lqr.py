@@ -318,7 +318,9 @@ def test_lqr_tracks_the_walk_without_residual() -> None:
     assert report["mean_joint_error_mm"] < 30.0
     assert report["mean_joint_error_mm"] < assisted["mean_joint_error_mm"] + 12.0
     assert report["ground_force_bw"]["mean_total"] == pytest.approx(1.0, abs=0.15)
-    assert "time-varying LQR around the residual-assisted run" in report["controller"]
+    planner = report["controller"]["time-varying LQR around the residual-assisted run"]
+    assert planner["finite_difference_step"] < planner[
+        "finite_difference_step_where_every_regulator_falls"] == WIDE_EPSILON  # fmt: skip
     assert assisted["residual_assistance"] and assisted["residual_force_mean_pct_bw"] > 0.5
     assert report["assisted_run"]["mean_joint_error_mm"] == assisted["mean_joint_error_mm"]
     # the first regulator holds the walk, so no other is computed, nor refined

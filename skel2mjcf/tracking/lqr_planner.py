@@ -116,7 +116,11 @@ class LqrPlanner:
     settings: LqrSettings = field(default_factory=LqrSettings)
 
     def report(self) -> dict:
-        return self.settings.report()
+        """The settings' report, with the step tried where every regulator falls."""
+        report = self.settings.report()
+        for planner in report.values():
+            planner["finite_difference_step_where_every_regulator_falls"] = WIDE_EPSILON
+        return report
 
     def plan(self, problem: TrackingProblem) -> StabilizedRun:
         return StabilizedRun(problem, self.settings)
