@@ -62,6 +62,16 @@ def configure_options(spec: mujoco.MjSpec) -> None:
     spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_EULERDAMP
 
 
+def colliding_geoms(
+    model: mujoco.MjModel, bodies: int | list[int] | np.ndarray | None = None
+) -> np.ndarray:
+    """Ids (ascending) of the geoms that collide (a non-zero ``contype`` or
+    ``conaffinity``) of ``bodies`` (body ids), or of every body but the world."""
+    owners = model.geom_bodyid
+    geoms = np.flatnonzero(owners != 0 if bodies is None else np.isin(owners, bodies))
+    return geoms[(model.geom_contype[geoms] != 0) | (model.geom_conaffinity[geoms] != 0)]
+
+
 def geom_lowest_z(model: mujoco.MjModel, data: mujoco.MjData, g: int) -> float:
     """Lowest world z of geom ``g`` at the pose in ``data`` (after kinematics)."""
     pos = data.geom_xpos[g]
@@ -89,12 +99,8 @@ def lowest_collision_z(model: mujoco.MjModel, qpos: np.ndarray) -> float:
     data = mujoco.MjData(model)
     data.qpos[:] = qpos
     mujoco.mj_kinematics(model, data)
-    colliding = [
-        g
-        for g in range(model.ngeom)
-        if model.geom_bodyid[g] != 0 and (model.geom_contype[g] or model.geom_conaffinity[g])
-    ]
-    if not colliding:
+    colliding = colliding_geoms(model)
+    if not colliding.size:
         raise ValueError("the model has no colliding body geoms to stand on")
     return min(geom_lowest_z(model, data, g) for g in colliding)
 

@@ -23,6 +23,7 @@ import numpy as np
 import scipy.sparse
 import scipy.sparse.linalg
 
+from skel2mjcf.mjcf.scene import colliding_geoms
 from skel2mjcf.skel.skeleton import DOF_NAMES, DOF_RANGES
 from skel2mjcf.tracking.chain import BodyChain, quat_matrix
 
@@ -72,8 +73,7 @@ def support_centres(
     """Mean horizontal position (T, 2) of the colliding geoms of the bodies within
     ``planted`` m of the floor (``clearance`` (T, nbody)), and whether any is (T,)."""
     data = mujoco.MjData(model)
-    colliding = np.array([g for g in range(model.ngeom) if model.geom_bodyid[g] != 0
-                          and (model.geom_contype[g] or model.geom_conaffinity[g])])  # fmt: skip
+    colliding = colliding_geoms(model)
     centres = np.zeros((len(qpos), 2))
     supported = np.zeros(len(qpos), dtype=bool)
     for i, row in enumerate(qpos):

@@ -35,7 +35,7 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 from scipy.ndimage import gaussian_filter1d, maximum_filter1d
 
-from skel2mjcf.mjcf.scene import geom_lowest_z
+from skel2mjcf.mjcf.scene import colliding_geoms, geom_lowest_z
 from skel2mjcf.motion import replay
 from skel2mjcf.motion.clip import MotionClip
 from skel2mjcf.motion.resample import unwrap_pelvis
@@ -158,9 +158,7 @@ def body_frames(model: mujoco.MjModel, qpos: np.ndarray) -> tuple[np.ndarray, ..
     n = len(qpos)
     pos = np.empty((n, model.nbody, 3))
     mat = np.empty((n, model.nbody, 3, 3))
-    colliding = np.array([g for g in range(model.ngeom) if model.geom_bodyid[g] != 0
-                          and (model.geom_contype[g] or model.geom_conaffinity[g])],
-                         dtype=int)  # fmt: skip
+    colliding = colliding_geoms(model)
     geom_pos = np.empty((n, colliding.size, 3))
     geom_mat = np.empty((n, colliding.size, 3, 3))
     for i, row in enumerate(qpos):
@@ -245,9 +243,8 @@ def toes_on_floor(clip: MotionClip, built, model: mujoco.MjModel) -> MotionClip:
     for side in ("r", "l"):
         dof = DOF_NAMES.index(f"mtp_angle_{side}")
         adr, scale = built.mapping.hinge_adr[dof], built.mapping.hinge_scale[dof]
-        geoms = [g for g in np.flatnonzero(model.geom_bodyid == model.body(f"toes_{side}").id)
-                 if model.geom_contype[g] or model.geom_conaffinity[g]]  # fmt: skip
-        if not geoms:
+        geoms = colliding_geoms(model, model.body(f"toes_{side}").id)
+        if not geoms.size:
             continue
         grid = np.linspace(*DOF_RANGES[dof], TOE_GRID)
 

@@ -66,7 +66,7 @@ import mujoco
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
-from skel2mjcf.mjcf.scene import geom_lowest_z
+from skel2mjcf.mjcf.scene import colliding_geoms, geom_lowest_z
 from skel2mjcf.motion.contact import true_runs
 from skel2mjcf.tracking.balance import FOOT, IK_ITERATIONS, IK_LEG_DOFS, SIDES, LegSolver
 
@@ -202,9 +202,8 @@ def _share(angle: np.ndarray, limit: float) -> np.ndarray:
 
 def _foot_box(model: mujoco.MjModel, body: int) -> int | None:
     """The colliding box geom of ``body`` (a calcaneus), None without one."""
-    boxes = [g for g in np.flatnonzero(model.geom_bodyid == body)
-             if model.geom_type[g] == mujoco.mjtGeom.mjGEOM_BOX
-             and (model.geom_contype[g] or model.geom_conaffinity[g])]  # fmt: skip
+    boxes = [g for g in colliding_geoms(model, body)
+             if model.geom_type[g] == mujoco.mjtGeom.mjGEOM_BOX]  # fmt: skip
     return int(boxes[0]) if boxes else None
 
 
@@ -309,7 +308,7 @@ def _smoothly_changed(
     return out
 
 
-def _lowest(model: mujoco.MjModel, data: mujoco.MjData, geoms: list[int]) -> float:
+def _lowest(model: mujoco.MjModel, data: mujoco.MjData, geoms: np.ndarray) -> float:
     """Lowest world z (m) of ``geoms`` at the configuration in ``data`` (kinematics run
     here)."""
     mujoco.mj_kinematics(model, data)
@@ -340,8 +339,7 @@ def level_feet(
     for leg, bodies in zip(legs, feet, strict=True):
         geom = _foot_box(model, leg.body)
         normals, targets = level_normals(model, leg.body, frame_mat[:, leg.body])
-        colliding = [g for g in np.flatnonzero(np.isin(model.geom_bodyid, bodies))
-                     if model.geom_contype[g] or model.geom_conaffinity[g]]  # fmt: skip
+        colliding = colliding_geoms(model, bodies)
         rows = np.flatnonzero(
             standing & (np.linalg.norm(np.cross(normals, targets), axis=1) > 1e-6)
         )
