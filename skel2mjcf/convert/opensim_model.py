@@ -147,6 +147,18 @@ class OpenSimModel:
             if c.getName() not in self.couplers
         }
 
+    def ancestors(self, body: str) -> tuple[str, ...]:
+        """The bodies between ``body`` and ground, nearest first (ground itself left out)."""
+        out = []
+        joint = self._joint_of.get(body)
+        while joint is not None:
+            parent = joint.getParentFrame().findBaseFrame().getName()
+            if parent not in self._bodies:
+                break
+            out.append(parent)
+            joint = self._joint_of.get(parent)
+        return tuple(out)
+
     def coordinates_moving(self, body: str) -> tuple[str, ...]:
         """Names of the coordinates of the joint whose child is ``body``."""
         joint = self._joint_of.get(body)

@@ -4,8 +4,10 @@ Steps: read the muscles at the OpenSim model's neutral pose
 (:mod:`~skel2mjcf.muscles.osim_muscles`), keep the chosen set (:data:`MUSCLE_SETS`),
 calibrate SKEL's neutral pose on the OpenSim model and place every path point and wrap
 surface on its SKEL bone (:mod:`~skel2mjcf.muscles.placement`), add a patella body coupled
-to the knee where the OpenSim model couples its patella (:mod:`~skel2mjcf.muscles.patella`;
-it rebuilds the pose mapping and the keyframes), write sites, wrapping geoms and spatial
+to the knee where the OpenSim model couples its patella (:mod:`~skel2mjcf.muscles.patella`)
+and a body carrying the tibia's knee end where OpenSim's tibia moves otherwise than SKEL's
+hinge (:mod:`~skel2mjcf.muscles.knee`; both rebuild the pose mapping and the keyframes),
+write sites, wrapping geoms and spatial
 tendons (:mod:`~skel2mjcf.muscles.paths`), sweep the tendons over the joint
 ranges (:mod:`~skel2mjcf.muscles.sampling`), add one ``<muscle>`` actuator per tendon with
 the mapped parameters, its force-length shape fitted to OpenSim's static forces
@@ -18,14 +20,18 @@ have activation dynamics: the ``implicitfast`` integrator).
 from __future__ import annotations
 
 import os
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import mujoco
+import numpy as np
 
 from skel2mjcf.convert.opensim_fit import Mapping, calibrate
 from skel2mjcf.mjcf.assemble import BuiltModel
 from skel2mjcf.mjcf.scene import configure_options
+from skel2mjcf.muscles.coupled_bodies import CoupledBody
+from skel2mjcf.muscles.knee import add_coupled_knees, knee_carriers
+from skel2mjcf.muscles.moving_points import add_moving_points
 from skel2mjcf.muscles.osim_muscles import OsimMuscle, OsimMuscleModel
 from skel2mjcf.muscles.parameters import (
     FVMAX,
@@ -34,9 +40,9 @@ from skel2mjcf.muscles.parameters import (
     fit_force_length,
     muscle_parameters,
 )
-from skel2mjcf.muscles.patella import CoupledPatella, add_coupled_patellae
-from skel2mjcf.muscles.paths import PathStats, add_muscle_path
-from skel2mjcf.muscles.placement import LEG_BONES, body_placements, skel_bone_of
+from skel2mjcf.muscles.patella import add_coupled_patellae
+from skel2mjcf.muscles.paths import PathPlacements, PathStats, add_muscle_path
+from skel2mjcf.muscles.placement import LEG_BONES, BodyPlacement, body_placements, skel_bone_of
 from skel2mjcf.muscles.sampling import sweep_tendons
 from skel2mjcf.skel.forward import SkelReference
 
@@ -49,7 +55,8 @@ MUSCLE_SETS = ("legs", "all")
 class MuscleSummary:
     """What :func:`add_muscles` built: the muscles (their parameters), the OpenSim muscles
     left out (name → why), the hinges the muscles cross (no motor), the reserve motors,
-    the wrap surfaces dropped and the coupled patellae."""
+    the wrap surfaces dropped, the coupled patellae, the knee bodies and the bodies of the
+    moving path points."""
 
     source: str
     muscle_set: str
@@ -58,7 +65,9 @@ class MuscleSummary:
     crossed: tuple[str, ...]
     reserves: tuple[str, ...]
     dropped_wraps: list[str] = field(default_factory=list)
-    patellae: list[CoupledPatella] = field(default_factory=list)
+    patellae: list[CoupledBody] = field(default_factory=list)
+    knees: list[CoupledBody] = field(default_factory=list)
+    moving_points: list[CoupledBody] = field(default_factory=list)
 
     def to_dict(self) -> dict:
         """JSON-able record for ``model.json``."""
@@ -70,10 +79,9 @@ class MuscleSummary:
             "crossed_dofs": list(self.crossed),
             "reserve_actuators": list(self.reserves),
             "dropped_wraps": self.dropped_wraps,
-            "coupled_patellae": {
-                p.body: dict(zip((j.name for j in p.joints), p.fit_errors, strict=True))
-                for p in self.patellae
-            },
+            "coupled_patellae": _fit_errors(self.patellae),
+            "coupled_knees": _fit_errors(self.knees),
+            "moving_points": _fit_errors(self.moving_points),
         }
 
     def format_line(self) -> str:
@@ -82,6 +90,13 @@ class MuscleSummary:
             f"{len(self.skipped)} left out; {len(self.crossed)} DOFs crossed, "
             f"{len(self.reserves)} reserve motors"
         )
+
+
+def _fit_errors(bodies: list[CoupledBody]) -> dict[str, dict[str, float]]:
+    """Body → joint → its quartic's worst error (m or rad)."""
+    return {
+        b.body: dict(zip((j.name for j in b.joints), b.fit_errors, strict=True)) for b in bodies
+    }
 
 
 def _selected(
@@ -125,6 +140,39 @@ def check_muscle_source(osim_path: str | os.PathLike, muscle_set: str) -> int:
     return len(_load(osim_path, muscle_set)[2])
 
 
+def _place(
+    built: BuiltModel, source: OsimMuscleModel, mapping: Mapping, muscles: list[OsimMuscle],
+    neutral_pose: np.ndarray, coupled: bool,
+) -> tuple[PathPlacements, list[CoupledBody], list[CoupledBody], list[CoupledBody]]:  # fmt: skip
+    """Where the paths go, and the bodies coupled to the knee that carry some of them
+    (patellae, knee ends, moving points: none when not ``coupled``)."""
+    reference = SkelReference(built.skel_model)
+    bodies = {p.body for m in muscles for p in m.points} | {
+        w.body for m in muscles for w in m.wraps
+    }
+
+    def placed(of: set[str], carriers: dict[str, tuple[str, str]]) -> dict[str, BodyPlacement]:
+        return body_placements(
+            of, source.kinematics, mapping, reference, built.betas, built.spec.compile(),
+            built.mapping, neutral_pose, carriers,
+        )  # fmt: skip
+
+    placements = placed(bodies, {})
+    ancestors = {b: source.kinematics.ancestors(b) for b in source.kinematics.bodies}
+    if not coupled:
+        return PathPlacements(placements, ancestors), [], [], []
+    patellae = add_coupled_patellae(built, source.kinematics, mapping, reference, placements)
+    knees = add_coupled_knees(
+        built, source.kinematics, mapping, reference, placements, neutral_pose
+    )
+    if patellae:
+        placements = placed(bodies, {p.osim_body: (p.parent, p.body) for p in patellae})
+    knee_ends = placed({k.osim_body for k in knees}, knee_carriers(knees)) if knees else {}
+    where = PathPlacements(placements, ancestors, knee_ends)
+    moving = add_moving_points(built, source, muscles, mapping, reference, where)
+    return replace(where, moving=frozenset(moving)), patellae, knees, list(moving.values())
+
+
 def add_muscles(
     built: BuiltModel, osim_path: str | os.PathLike, muscle_set: str = "legs"
 ) -> MuscleSummary:
@@ -133,26 +181,14 @@ def add_muscles(
     cannot load, ValueError for a model without the bodies the correspondence needs or
     without any muscle of the set."""
     source, mapping, muscles, skipped = _load(osim_path, muscle_set)
-    reference = SkelReference(built.skel_model)
-    neutral_pose, _ = calibrate(reference, built.betas, source.kinematics, mapping)
-    bodies = {p.body for m in muscles for p in m.points} | {
-        w.body for m in muscles for w in m.wraps
-    }
+    neutral_pose, _ = calibrate(
+        SkelReference(built.skel_model), built.betas, source.kinematics, mapping
+    )
     spec = built.spec
-    placements = body_placements(
-        bodies, source.kinematics, mapping, reference, built.betas, spec.compile(),
-        built.mapping, neutral_pose,
-    )  # fmt: skip
-    patellae = []
-    if built.options.get("physics", "exact") == "exact":  # "fast" has no equality constraints
-        patellae = add_coupled_patellae(built, source.kinematics, mapping, reference, placements)
-    if patellae:
-        placements = body_placements(
-            bodies, source.kinematics, mapping, reference, built.betas, spec.compile(),
-            built.mapping, neutral_pose, {p.osim_body: (p.femur, p.body) for p in patellae},
-        )  # fmt: skip
+    coupled = built.options.get("physics", "exact") == "exact"  # "fast" has no equalities
+    where, patellae, knees, moving = _place(built, source, mapping, muscles, neutral_pose, coupled)
     stats = PathStats()
-    names = tuple(add_muscle_path(spec, m, placements, stats) for m in muscles)
+    names = tuple(add_muscle_path(spec, m, where, stats) for m in muscles)
     sweep = sweep_tendons(spec.compile(), built.mapping, names, neutral_pose)
     samples = source.force_length_samples([m.name for m in muscles])
     parameters = []
@@ -173,7 +209,7 @@ def add_muscles(
     reserves = tuple(a.name for a in spec.actuators if a.trntype == mujoco.mjtTrn.mjTRN_JOINT)
     return MuscleSummary(
         str(osim_path), muscle_set, parameters, skipped, crossed, reserves, stats.dropped_wraps,
-        patellae,
+        patellae, knees, moving,
     )  # fmt: skip
 
 

@@ -8,8 +8,9 @@ conversion calibrates SKEL's bones on), in OpenSim ground (Y up, facing +X; metr
 - a fixed path point is its location at that pose;
 - a ``ConditionalPathPoint`` is kept when it is active at the neutral pose and dropped
   otherwise (MuJoCo sites cannot switch on and off);
-- a ``MovingPathPoint`` (and the points on a patella whose joint is coupled to the knee)
-  is frozen where it is at the neutral pose (MuJoCo sites cannot move on their body);
+- a ``MovingPathPoint`` is read where it is at the neutral pose, with the coordinate that
+  moves it on its body (when one coordinate moves it along all three axes; else it is
+  frozen there), and :meth:`OsimMuscleModel.moving_track` samples its motion;
 - wrap cylinders and spheres keep their shape; ellipsoids become spheres of the mean of
   their three radii (MuJoCo wraps only spheres and cylinders); other wrap shapes (tori)
   are dropped. The wrap's quadrant (``+x``, ``-y`` ...) is kept as a side direction in
@@ -41,10 +42,12 @@ _QUADRANT_AXES = {"x": 0, "y": 1, "z": 2}
 
 @dataclass(frozen=True)
 class PathSite:
-    """One path point: the OpenSim body it is on and its neutral-pose position (ground, m)."""
+    """One path point: the OpenSim body it is on, its neutral-pose position (ground, m) and,
+    for a ``MovingPathPoint``, the coordinate that moves it on the body (else None)."""
 
     body: str
     ground: np.ndarray
+    moved_by: str | None = None
 
 
 @dataclass(frozen=True)
@@ -117,6 +120,17 @@ def _side(quadrant: str) -> np.ndarray | None:
     return side
 
 
+def _moving_coordinate(osim, point) -> str | None:
+    """The one coordinate that moves a ``MovingPathPoint`` along each axis it moves along,
+    or None (none, or several)."""
+    names = set()
+    for has, get in (("hasXCoordinate", "getXCoordinate"), ("hasYCoordinate", "getYCoordinate"),
+                     ("hasZCoordinate", "getZCoordinate")):  # fmt: skip
+        if getattr(point, has)():
+            names.add(getattr(point, get)().getName())
+    return names.pop() if len(names) == 1 else None
+
+
 class OsimMuscleModel:
     """An OpenSim model's muscles and their lengths at any pose.
 
@@ -137,6 +151,8 @@ class OsimMuscleModel:
         self._muscles = {muscles.get(i).getName(): muscles.get(i) for i in range(muscles.getSize())}
         coords = self._model.getCoordinateSet()
         self._coords = {coords.get(i).getName(): coords.get(i) for i in range(coords.getSize())}
+        #: (muscle, active point index) → the OpenSim ``MovingPathPoint`` (filled by muscles()).
+        self._moving: dict[tuple[str, int], object] = {}
 
     @property
     def muscle_names(self) -> tuple[str, ...]:
@@ -209,6 +225,22 @@ class OsimMuscleModel:
             passive[row] = self.isometric_forces(names, 0.0)
         return ForceLengthSamples(tuple(names), lengths, active, passive)
 
+    def moving_track(self, muscle: str, index: int, values: np.ndarray) -> np.ndarray:
+        """Where moving path point ``index`` of ``muscle`` (an index into its
+        :attr:`OsimMuscle.points`) is when its coordinate takes ``values`` (K,), in ground
+        (K, 3) m as if its body stayed at the neutral pose: the point's motion on its body."""
+        point = self._moving[(muscle, index)]
+        coordinate = _moving_coordinate(self._osim, point)
+        self.pose({})
+        frame = point.getParentFrame().getTransformInGround(self._state)
+        origin, rotation = frame.p().to_numpy(), _matrix(frame.R())
+        out = np.empty((len(values), 3))
+        for row, value in enumerate(values):
+            self.pose({coordinate: float(value)})
+            out[row] = origin + rotation @ point.getLocation(self._state).to_numpy()
+        self.pose({})
+        return out
+
     def muscles(self) -> list[OsimMuscle]:
         """Every muscle of the model at the neutral pose (see module doc)."""
         self.pose({})
@@ -223,7 +255,13 @@ class OsimMuscleModel:
             if not point.isActive(self._state):
                 continue
             body = point.getParentFrame().findBaseFrame().getName()
-            sites.append(PathSite(body, point.getLocationInGround(self._state).to_numpy()))
+            moving = self._osim.MovingPathPoint.safeDownCast(point)
+            moved_by = None if moving is None else _moving_coordinate(self._osim, moving)
+            if moved_by is not None:
+                self._moving[(muscle.getName(), len(sites))] = moving
+            sites.append(
+                PathSite(body, point.getLocationInGround(self._state).to_numpy(), moved_by)
+            )
         wraps = []
         wrap_set = path.getWrapSet()
         for i in range(wrap_set.getSize()):

@@ -1,14 +1,22 @@
 """Muscle paths in the MjSpec: sites, wrapping geoms and one spatial tendon per muscle.
 
 Each active path point becomes a ``<site>`` ``<muscle>_p<k>`` on its SKEL bone
-(:mod:`skel2mjcf.muscles.placement`); each wrap surface a massless, non-colliding
-``<geom>`` ``wrap_<surface>`` (sphere or cylinder; shared by every muscle that wraps over
-it) on its bone. MuJoCo wraps a tendon over a geom only between two sites, so each wrap
-surface goes into the path segment (between consecutive points, within the surface's
-OpenSim point range) that passes nearest its centre at the neutral pose; a segment takes
-one surface (the nearest; the others are dropped and counted). A surface with an OpenSim
-quadrant gets a side site ``wrap_<surface>_side`` one radius outside it on that side, which
-makes MuJoCo wrap the tendon round that side.
+(:mod:`skel2mjcf.muscles.placement`), on a knee body (:mod:`skel2mjcf.muscles.knee`) or, for
+a moving point, at the origin of its own body (:mod:`skel2mjcf.muscles.moving_points`);
+each wrap surface a massless, non-colliding ``<geom>`` ``wrap_<surface>`` (sphere or
+cylinder; shared by every muscle that wraps over it) on its bone or knee body.
+
+MuJoCo wraps a tendon over a geom only between two sites, so each wrap surface goes into
+the path segment (between consecutive points, within the surface's OpenSim point range)
+that passes nearest its centre at the neutral pose, among the segments that cross the
+surface's body where there are any: one end on that body or above it in the body tree,
+the other below it (or on it, from above). A segment between two points of one body, or of
+two bodies below the surface's, turns with the surface's joint as a whole and does not
+wrap it: Rajagopal 2016's quadriceps, whose femur cylinder is nearest the segments between
+their patella points and on to the tibia, wrap where they pass from the femur or the
+pelvis to the patella. A segment takes one surface (the nearest; the others are dropped
+and counted). A surface with an OpenSim quadrant gets a side site ``wrap_<surface>_side``
+one radius outside it on that side, which makes MuJoCo wrap the tendon round that side.
 """
 
 from __future__ import annotations
@@ -19,6 +27,7 @@ import mujoco
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from skel2mjcf.muscles.knee import point_placement
 from skel2mjcf.muscles.osim_muscles import OsimMuscle, WrapSurface
 from skel2mjcf.muscles.placement import BodyPlacement
 
@@ -46,16 +55,35 @@ def _segment_distance(point: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
     return float(np.linalg.norm(point - (a + t * d)))
 
 
-def wrap_segments(muscle: OsimMuscle) -> dict[int, WrapSurface]:
-    """Path segment index (between points k and k+1) → the wrap surface it takes."""
+def _side(body: str, of: str, ancestors: dict[str, tuple[str, ...]]) -> int | None:
+    """Where OpenSim body ``body`` is from body ``of`` in the body tree: -1 above it, 0 on
+    it, 1 below it, None on another branch."""
+    if body == of:
+        return 0
+    if body in ancestors.get(of, ()):
+        return -1
+    return 1 if of in ancestors.get(body, ()) else None
+
+
+def wrap_segments(
+    muscle: OsimMuscle, ancestors: dict[str, tuple[str, ...]]
+) -> dict[int, WrapSurface]:
+    """Path segment index (between points k and k+1) → the wrap surface it takes.
+    ``ancestors``: each OpenSim body's bodies up to ground (the tree the path crosses)."""
     points = [p.ground for p in muscle.points]
     chosen: dict[int, tuple[float, WrapSurface]] = {}
     for wrap in muscle.wraps:
         first, last = wrap.segments
         lo = 0 if first < 1 else first - 1
         hi = len(points) - 1 if last < 1 else min(last, len(points)) - 1
+        sides = [_side(p.body, wrap.body, ancestors) for p in muscle.points]
+        crossing = [
+            k for k in range(lo, hi)
+            if None not in sides[k : k + 2] and sides[k] != sides[k + 1]
+        ]  # fmt: skip
         candidates = [
-            (_segment_distance(wrap.centre, points[k], points[k + 1]), k) for k in range(lo, hi)
+            (_segment_distance(wrap.centre, points[k], points[k + 1]), k)
+            for k in (crossing or range(lo, hi))
         ]
         if not candidates:
             continue
@@ -102,31 +130,57 @@ def _add_wrap_geom(
     return name, side
 
 
+def site_name(muscle: OsimMuscle, k: int) -> str:
+    """The MuJoCo site of path point ``k`` of ``muscle``."""
+    return f"{muscle.name}_p{k}"
+
+
+def moving_body_name(site: str) -> str:
+    """The MuJoCo body that carries the site ``site`` of a moving path point."""
+    return f"{site}_moving"
+
+
+@dataclass(frozen=True)
+class PathPlacements:
+    """Where muscle paths go: ``bodies`` (OpenSim body → its placement), ``ancestors``
+    (OpenSim body → its bodies up to ground, for :func:`wrap_segments`), ``knee_ends``
+    (OpenSim tibia → the knee body's placement, :mod:`skel2mjcf.muscles.knee`) and
+    ``moving`` (the (muscle, point index) pairs whose site rides at the origin of a body of
+    its own, :mod:`skel2mjcf.muscles.moving_points`)."""
+
+    bodies: dict[str, BodyPlacement]
+    ancestors: dict[str, tuple[str, ...]]
+    knee_ends: dict[str, BodyPlacement] = field(default_factory=dict)
+    moving: frozenset[tuple[str, int]] = frozenset()
+
+    def of(self, muscle: OsimMuscle, body: str, ground: np.ndarray) -> BodyPlacement:
+        """The placement of a point or surface centre of ``muscle`` on OpenSim ``body``."""
+        return point_placement(muscle, body, ground, self.bodies, self.knee_ends)
+
+
 def add_muscle_path(
-    spec: mujoco.MjSpec,
-    muscle: OsimMuscle,
-    placements: dict[str, BodyPlacement],
-    stats: PathStats,
+    spec: mujoco.MjSpec, muscle: OsimMuscle, where: PathPlacements, stats: PathStats
 ) -> str:
     """Add ``muscle``'s sites, wrapping geoms and spatial tendon to ``spec``; returns the
-    tendon's name (the muscle's). Every path point's body must be in ``placements``."""
+    tendon's name (the muscle's). Every path point's body must be in ``where.bodies``."""
     tendon = spec.add_tendon(
         name=muscle.name, width=TENDON_WIDTH, rgba=list(TENDON_RGBA), group=MUSCLE_GROUP
     )
-    wraps = wrap_segments(muscle)
+    wraps = wrap_segments(muscle, where.ancestors)
     stats.dropped_wraps += [
         f"{muscle.name}/{w.name}" for w in muscle.wraps if all(w is not v for v in wraps.values())
     ]
     for k, point in enumerate(muscle.points):
-        placement = placements[point.body]
-        site = f"{muscle.name}_p{k}"
-        spec.body(placement.body).add_site(
-            name=site, pos=placement.position(point.ground), size=[SITE_SIZE, 0.0, 0.0],
-            group=MUSCLE_GROUP,
-        )  # fmt: skip
+        site = site_name(muscle, k)
+        if (muscle.name, k) in where.moving:
+            body, pos = moving_body_name(site), np.zeros(3)
+        else:
+            placement = where.of(muscle, point.body, point.ground)
+            body, pos = placement.body, placement.position(point.ground)
+        spec.body(body).add_site(name=site, pos=pos, size=[SITE_SIZE, 0.0, 0.0], group=MUSCLE_GROUP)
         tendon.wrap_site(site)
         if k in wraps:
             wrap = wraps[k]
-            geom, side = _add_wrap_geom(spec, wrap, placements[wrap.body])
+            geom, side = _add_wrap_geom(spec, wrap, where.of(muscle, wrap.body, wrap.centre))
             tendon.wrap_geom(geom, side)
     return muscle.name

@@ -105,12 +105,21 @@ class BodyPlacement:
     span: np.ndarray
     span_error: np.ndarray
 
+    def along(self, ground: np.ndarray) -> float:
+        """How far an OpenSim ground point ``ground`` (neutral pose) lies along the span,
+        from the anchor (0) to the far joint (1), clipped to [0, 1]; 0 without a span."""
+        length_sq = float(self.span @ self.span)
+        if length_sq == 0:
+            return 0.0
+        return float(np.clip((ground - self.osim_anchor) @ self.span / length_sq, 0.0, 1.0))
+
     def position(self, ground: np.ndarray) -> np.ndarray:
         """Body-frame position (3,) of an OpenSim ground point ``ground`` (neutral pose)."""
         offset = ground - self.osim_anchor
-        length_sq = float(self.span @ self.span)
-        along = np.clip(offset @ self.span / length_sq, 0.0, 1.0) if length_sq > 0 else 0.0
-        world = self.anchor + self.scale * OPENSIM_TO_MUJOCO @ offset + along * self.span_error
+        world = (
+            self.anchor + self.scale * OPENSIM_TO_MUJOCO @ offset
+            + self.along(ground) * self.span_error
+        )  # fmt: skip
         return self.rotation.T @ (world - self.origin)
 
     def orientation(self, frame: np.ndarray) -> np.ndarray:
