@@ -4,7 +4,7 @@ Usage (the model file stays outside the repository; the public Rajagopal 2016 an
 gait2392 models work):
 
     python benchmarks/muscles.py MODEL.osim [--betas b.npy] [--muscle-set legs|all]
-        [--side r] [--nodes 25] [--poses fit|named] [--json out.json]
+        [--side r] [--nodes 25] [--poses fit|named|bone] [--json out.json]
 
 Builds the body (the bundled stand-in) with the SKEL shape fitted to the OpenSim model
 (``--fit-betas``'s β, unless ``--betas`` is given) and its muscles (``--muscles``), then,
@@ -21,7 +21,11 @@ coordinate's OpenSim range with every other coordinate at 0:
   coordinates (:func:`skel2mjcf.convert.opensim_fit.fit_opensim_motion`, each node as
   its own three-frame motion), as a converted motion would pose the body; ``--poses
   named``: SKEL's calibrated neutral pose with the DOF of the coordinate's name moved by
-  the same angle (the sign where the two joint axes agree), the same joint angles.
+  the same angle (the sign where the two joint axes agree), the same joint angles;
+  ``--poses bone``: for a coordinate of a joint SKEL moves with several DOFs (the hip),
+  that joint's DOFs solved so that SKEL's bone turns from the neutral pose as OpenSim's
+  does (the same bone motion, whatever the two models' axes; a one-DOF joint as
+  ``named``).
 
 Locked coordinates (Rajagopal's subtalar and mtp) are left out, and so are grid nodes
 where the SKEL pose is at or past a bound of SKEL's joint ranges (the body cannot follow
@@ -45,11 +49,13 @@ import time
 
 import mujoco
 import numpy as np
+from scipy.optimize import least_squares
+from scipy.spatial.transform import Rotation
 
 from skel2mjcf.checks.physics import scene_model
 from skel2mjcf.convert.betas_fit import fit_betas
 from skel2mjcf.convert.fit import vee_skew
-from skel2mjcf.convert.frames import to_skel
+from skel2mjcf.convert.frames import rotations_to_skel, to_skel
 from skel2mjcf.convert.opensim_fit import Mapping, calibrate, fit_opensim_motion
 from skel2mjcf.io.betas import load_betas
 from skel2mjcf.mjcf import build_from_model
@@ -103,6 +109,44 @@ def _named_node(neutral: np.ndarray, coordinate: str, sign: float, value: float)
     ``sign · (value - STEP, value, value + STEP)``."""
     poses = np.repeat(neutral[None], 3, axis=0)
     poses[:, DOF_NAMES.index(coordinate)] += sign * (value + np.array([-STEP, 0.0, STEP]))
+    return poses
+
+
+def _bone_node(reference, betas, neutral, source: OsimMuscleModel, coordinate: str, value):
+    """SKEL poses (3, 46) for ``coordinate`` at ``value - STEP``, ``value``, ``value + STEP``
+    (``--poses bone``): the DOFs of the SKEL joint of the coordinate's name solved (least
+    squares on the rotation's angle) so that SKEL's bone turns in the world from the neutral
+    pose ``neutral`` as OpenSim's bone does from its neutral pose; the named pose for a
+    one-DOF joint."""
+    dof = DOF_NAMES.index(coordinate)
+    joint = DOF_JOINT[dof]
+    dofs = [k for k in range(len(DOF_NAMES)) if DOF_JOINT[k] == joint]
+    if len(dofs) == 1:
+        return _named_node(neutral, coordinate, _axis_sign(source, reference, betas, neutral,
+                                                           coordinate), value)  # fmt: skip
+    kinematics = source.kinematics
+    body = next(b for b in kinematics.bodies if coordinate in kinematics.coordinates_moving(b))
+    values = {c: np.zeros(4) for c in kinematics.defaults}
+    values[coordinate] = np.concatenate([[0.0], value + np.array([-STEP, 0.0, STEP])])
+    turned = rotations_to_skel(kinematics.body_poses((body,), values).rotations[:, 0])
+
+    def bone(poses: np.ndarray) -> np.ndarray:
+        out = reference.forward(poses, betas, skin=False, skeleton_mesh=False)
+        return out.joint_transforms[:, joint, :3, :3]
+
+    start = bone(neutral[None])[0]
+    poses = np.repeat(neutral[None], 3, axis=0)
+    guess = neutral[dofs]
+    for row, now in enumerate(turned[1:]):
+        target = now @ turned[0].T @ start
+
+        def error(x: np.ndarray, row: int = row, target: np.ndarray = target) -> np.ndarray:
+            pose = poses[row].copy()
+            pose[dofs] = x
+            return Rotation.from_matrix(bone(pose[None])[0].T @ target).as_rotvec()
+
+        guess = least_squares(error, guess, xtol=1e-14, ftol=1e-14, gtol=1e-14).x
+        poses[row, dofs] = guess
     return poses
 
 
@@ -168,9 +212,10 @@ def main() -> None:
     parser.add_argument("--side", default="r", choices=("r", "l"))
     parser.add_argument("--nodes", type=int, default=25)
     parser.add_argument(
-        "--poses", default="fit", choices=("fit", "named"),
+        "--poses", default="fit", choices=("fit", "named", "bone"),
         help="fit: the OpenSim conversion's fit of the coordinates; named: SKEL's neutral "
-        "pose with the DOF named like the coordinate moved (fit)",
+        "pose with the DOF named like the coordinate moved; bone: the hip's DOFs solved "
+        "to turn the femur as OpenSim's turns (fit)",
     )  # fmt: skip
     parser.add_argument("--simulate", type=float, default=2.0, metavar="S",
                         help="seconds of random muscle excitation (2)")  # fmt: skip
@@ -203,6 +248,8 @@ def main() -> None:
         if args.poses == "named" and c in DOF_NAMES:
             sign = _axis_sign(source, reference, betas, neutral, c)
             poses = np.stack([_named_node(neutral, c, sign, v) for v in grid])
+        elif args.poses == "bone" and c in DOF_NAMES:
+            poses = np.stack([_bone_node(reference, betas, neutral, source, c, v) for v in grid])
         else:
             poses = np.stack([_fitted_node(reference, betas, source, c, v) for v in grid])
         ends, pulls = _mujoco_lengths(built, poses.reshape(-1, poses.shape[-1]), names)

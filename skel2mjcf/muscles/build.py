@@ -5,8 +5,10 @@ Steps: read the muscles at the OpenSim model's neutral pose
 calibrate SKEL's neutral pose on the OpenSim model and place every path point and wrap
 surface on its SKEL bone (:mod:`~skel2mjcf.muscles.placement`), add a patella body coupled
 to the knee where the OpenSim model couples its patella (:mod:`~skel2mjcf.muscles.patella`)
-and a body carrying the tibia's knee end where OpenSim's tibia moves otherwise than SKEL's
-hinge (:mod:`~skel2mjcf.muscles.knee`; both rebuild the pose mapping and the keyframes),
+and bodies carrying the tibia's knee end and the calcaneus's ankle end where OpenSim's bones
+move otherwise than SKEL's hinges (:mod:`~skel2mjcf.muscles.joint_ends`), and a body per
+moving path point (:mod:`~skel2mjcf.muscles.moving_points`; each rebuilds the pose mapping
+and the keyframes),
 write sites, wrapping geoms and spatial
 tendons (:mod:`~skel2mjcf.muscles.paths`), sweep the tendons over the joint
 ranges (:mod:`~skel2mjcf.muscles.sampling`), add one ``<muscle>`` actuator per tendon with
@@ -30,7 +32,7 @@ from skel2mjcf.convert.opensim_fit import Mapping, calibrate
 from skel2mjcf.mjcf.assemble import BuiltModel
 from skel2mjcf.mjcf.scene import configure_options
 from skel2mjcf.muscles.coupled_bodies import CoupledBody
-from skel2mjcf.muscles.knee import add_coupled_knees, knee_carriers
+from skel2mjcf.muscles.joint_ends import EndPlacement, add_joint_ends, end_carriers, joint_end_of
 from skel2mjcf.muscles.moving_points import add_moving_points
 from skel2mjcf.muscles.osim_muscles import OsimMuscle, OsimMuscleModel
 from skel2mjcf.muscles.parameters import (
@@ -55,8 +57,8 @@ MUSCLE_SETS = ("legs", "all")
 class MuscleSummary:
     """What :func:`add_muscles` built: the muscles (their parameters), the OpenSim muscles
     left out (name → why), the hinges the muscles cross (no motor), the reserve motors,
-    the wrap surfaces dropped, the coupled patellae, the knee bodies and the bodies of the
-    moving path points."""
+    the wrap surfaces dropped, the coupled patellae, the joint-end bodies and the bodies of
+    the moving path points."""
 
     source: str
     muscle_set: str
@@ -66,7 +68,7 @@ class MuscleSummary:
     reserves: tuple[str, ...]
     dropped_wraps: list[str] = field(default_factory=list)
     patellae: list[CoupledBody] = field(default_factory=list)
-    knees: list[CoupledBody] = field(default_factory=list)
+    joint_ends: list[CoupledBody] = field(default_factory=list)
     moving_points: list[CoupledBody] = field(default_factory=list)
 
     def to_dict(self) -> dict:
@@ -80,7 +82,7 @@ class MuscleSummary:
             "reserve_actuators": list(self.reserves),
             "dropped_wraps": self.dropped_wraps,
             "coupled_patellae": _fit_errors(self.patellae),
-            "coupled_knees": _fit_errors(self.knees),
+            "joint_ends": _fit_errors(self.joint_ends),
             "moving_points": _fit_errors(self.moving_points),
         }
 
@@ -145,7 +147,7 @@ def _place(
     neutral_pose: np.ndarray, coupled: bool,
 ) -> tuple[PathPlacements, list[CoupledBody], list[CoupledBody], list[CoupledBody]]:  # fmt: skip
     """Where the paths go, and the bodies coupled to the knee that carry some of them
-    (patellae, knee ends, moving points: none when not ``coupled``)."""
+    (patellae, joint ends, moving points: none when not ``coupled``)."""
     reference = SkelReference(built.skel_model)
     bodies = {p.body for m in muscles for p in m.points} | {
         w.body for m in muscles for w in m.wraps
@@ -162,15 +164,16 @@ def _place(
     if not coupled:
         return PathPlacements(placements, ancestors), [], [], []
     patellae = add_coupled_patellae(built, source.kinematics, mapping, reference, placements)
-    knees = add_coupled_knees(
-        built, source.kinematics, mapping, reference, placements, neutral_pose
-    )
+    ends = add_joint_ends(built, source.kinematics, mapping, reference, placements, neutral_pose)
     if patellae:
         placements = placed(bodies, {p.osim_body: (p.parent, p.body) for p in patellae})
-    knee_ends = placed({k.osim_body for k in knees}, knee_carriers(knees)) if knees else {}
-    where = PathPlacements(placements, ancestors, knee_ends)
+    end_places = placed({b.osim_body for b in ends}, end_carriers(ends)) if ends else {}
+    where = PathPlacements(
+        placements, ancestors,
+        {b.osim_body: EndPlacement(joint_end_of(b), end_places[b.osim_body]) for b in ends},
+    )  # fmt: skip
     moving = add_moving_points(built, source, muscles, mapping, reference, where)
-    return replace(where, moving=frozenset(moving)), patellae, knees, list(moving.values())
+    return replace(where, moving=frozenset(moving)), patellae, ends, list(moving.values())
 
 
 def add_muscles(
@@ -186,7 +189,7 @@ def add_muscles(
     )
     spec = built.spec
     coupled = built.options.get("physics", "exact") == "exact"  # "fast" has no equalities
-    where, patellae, knees, moving = _place(built, source, mapping, muscles, neutral_pose, coupled)
+    where, patellae, ends, moving = _place(built, source, mapping, muscles, neutral_pose, coupled)
     stats = PathStats()
     names = tuple(add_muscle_path(spec, m, where, stats) for m in muscles)
     sweep = sweep_tendons(spec.compile(), built.mapping, names, neutral_pose)
@@ -209,7 +212,7 @@ def add_muscles(
     reserves = tuple(a.name for a in spec.actuators if a.trntype == mujoco.mjtTrn.mjTRN_JOINT)
     return MuscleSummary(
         str(osim_path), muscle_set, parameters, skipped, crossed, reserves, stats.dropped_wraps,
-        patellae, knees, moving,
+        patellae, ends, moving,
     )  # fmt: skip
 
 

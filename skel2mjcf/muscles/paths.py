@@ -1,10 +1,11 @@
 """Muscle paths in the MjSpec: sites, wrapping geoms and one spatial tendon per muscle.
 
 Each active path point becomes a ``<site>`` ``<muscle>_p<k>`` on its SKEL bone
-(:mod:`skel2mjcf.muscles.placement`), on a knee body (:mod:`skel2mjcf.muscles.knee`) or, for
-a moving point, at the origin of its own body (:mod:`skel2mjcf.muscles.moving_points`);
-each wrap surface a massless, non-colliding ``<geom>`` ``wrap_<surface>`` (sphere or
-cylinder; shared by every muscle that wraps over it) on its bone or knee body.
+(:mod:`skel2mjcf.muscles.placement`), on a joint-end body (:mod:`skel2mjcf.muscles.joint_ends`)
+or, for a moving point, at the origin of its own body
+(:mod:`skel2mjcf.muscles.moving_points`); each wrap surface a massless, non-colliding
+``<geom>`` ``wrap_<surface>`` (sphere or cylinder; shared by every muscle that wraps over
+it) on its bone or joint-end body.
 
 MuJoCo wraps a tendon over a geom only between two sites, so each wrap surface goes into
 the path segment (between consecutive points, within the surface's OpenSim point range)
@@ -27,7 +28,7 @@ import mujoco
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from skel2mjcf.muscles.knee import point_placement
+from skel2mjcf.muscles.joint_ends import EndPlacement, point_placement
 from skel2mjcf.muscles.osim_muscles import OsimMuscle, WrapSurface
 from skel2mjcf.muscles.placement import BodyPlacement
 
@@ -143,19 +144,19 @@ def moving_body_name(site: str) -> str:
 @dataclass(frozen=True)
 class PathPlacements:
     """Where muscle paths go: ``bodies`` (OpenSim body → its placement), ``ancestors``
-    (OpenSim body → its bodies up to ground, for :func:`wrap_segments`), ``knee_ends``
-    (OpenSim tibia → the knee body's placement, :mod:`skel2mjcf.muscles.knee`) and
+    (OpenSim body → its bodies up to ground, for :func:`wrap_segments`), ``ends``
+    (OpenSim body → its joint-end body's placement, :mod:`skel2mjcf.muscles.joint_ends`) and
     ``moving`` (the (muscle, point index) pairs whose site rides at the origin of a body of
     its own, :mod:`skel2mjcf.muscles.moving_points`)."""
 
     bodies: dict[str, BodyPlacement]
     ancestors: dict[str, tuple[str, ...]]
-    knee_ends: dict[str, BodyPlacement] = field(default_factory=dict)
+    ends: dict[str, EndPlacement] = field(default_factory=dict)
     moving: frozenset[tuple[str, int]] = frozenset()
 
     def of(self, muscle: OsimMuscle, body: str, ground: np.ndarray) -> BodyPlacement:
         """The placement of a point or surface centre of ``muscle`` on OpenSim ``body``."""
-        return point_placement(muscle, body, ground, self.bodies, self.knee_ends)
+        return point_placement(muscle, body, ground, self.bodies, self.ends)
 
 
 def add_muscle_path(
