@@ -8,10 +8,9 @@ to the knee where the OpenSim model couples its patella (:mod:`~skel2mjcf.muscle
 and bodies carrying the tibia's knee end and the calcaneus's ankle end where OpenSim's bones
 move otherwise than SKEL's hinges (:mod:`~skel2mjcf.muscles.joint_ends`), and a body per
 moving path point (:mod:`~skel2mjcf.muscles.moving_points`; each rebuilds the pose mapping
-and the keyframes),
-write sites, wrapping geoms and spatial
-tendons (:mod:`~skel2mjcf.muscles.paths`), sweep the tendons over the joint
-ranges (:mod:`~skel2mjcf.muscles.sampling`), add one ``<muscle>`` actuator per tendon with
+and the keyframes), write sites, wrapping geoms and spatial tendons
+(:mod:`~skel2mjcf.muscles.paths`), sweep the tendons over the joint ranges
+(:mod:`~skel2mjcf.muscles.sampling`), add one ``<muscle>`` actuator per tendon with
 the mapped parameters, its force-length shape fitted to OpenSim's static forces
 (:mod:`~skel2mjcf.muscles.parameters`), and remove the torque
 motors of the hinges a muscle crosses: the motors left are the reserve actuators of the
@@ -146,7 +145,7 @@ def _place(
     built: BuiltModel, source: OsimMuscleModel, mapping: Mapping, muscles: list[OsimMuscle],
     neutral_pose: np.ndarray, coupled: bool,
 ) -> tuple[PathPlacements, list[CoupledBody], list[CoupledBody], list[CoupledBody]]:  # fmt: skip
-    """Where the paths go, and the bodies coupled to the knee that carry some of them
+    """Where the paths go, and the bodies coupled to SKEL's hinges that carry some of them
     (patellae, joint ends, moving points: none when not ``coupled``)."""
     reference = SkelReference(built.skel_model)
     bodies = {p.body for m in muscles for p in m.points} | {

@@ -1,15 +1,16 @@
-"""Bodies that follow the knee: MuJoCo bodies whose joints are coupled to SKEL's knee hinge.
+"""Bodies that follow a hinge: MuJoCo bodies whose joints are coupled to one of SKEL's DOFs.
 
-OpenSim moves some bodies with the knee through functions of the knee angle: Rajagopal
-2016's patella on a coupled coordinate of its own, and its tibia (and gait2392's), which
-translates and turns with flexion where SKEL's knee is a hinge. MuJoCo follows such a motion
-with the builder's coupled joints (:mod:`skel2mjcf.mjcf.couplings`): a body with slides
-along its parent's axes and hinges, each held to the knee hinge by a quartic joint equality
-(``polycoef``, fitted by :func:`~skel2mjcf.mjcf.couplings.fit_quartic` over SKEL's knee
-range), the spine's mechanism. The pose mapping fills these joints from the knee angle with
-the same quartics (so kinematic poses and the constrained simulation agree), and the
-keyframes are rebuilt with them. The functions are sampled from OpenSim's own kinematics at
-knee angles ``θ_osim = ±q_knee`` (the sign where the two models' knee axes agree).
+OpenSim moves some bodies and points with a joint through functions of its angle: Rajagopal
+2016's patella on a coordinate coupled to the knee, its tibia (and gait2392's), which
+translates and turns with flexion where SKEL's knee is a hinge, gait2392's moving path
+points. MuJoCo follows such a motion with the builder's coupled joints
+(:mod:`skel2mjcf.mjcf.couplings`): a body with slides along its parent's axes and hinges,
+each held to the SKEL hinge by a quartic joint equality (``polycoef``, fitted by
+:func:`~skel2mjcf.mjcf.couplings.fit_quartic` over the DOF's range), the spine's mechanism.
+The pose mapping fills these joints from the DOF's angle with the same quartics (so
+kinematic poses and the constrained simulation agree), and the keyframes are rebuilt with
+them. The functions are sampled from OpenSim's own kinematics at angles ``θ_osim = ±q``
+(the sign where the two models' axes agree, :func:`coordinate_sign`).
 """
 
 from __future__ import annotations
@@ -33,18 +34,18 @@ from skel2mjcf.mjcf.mapping import PoseMapping
 from skel2mjcf.mjcf.scene import add_keyframes
 from skel2mjcf.skel.skeleton import DOF_NAMES, DOF_RANGES, JOINT_NAMES
 
-#: Samples of the knee range for a coupled body's motion.
-KNEE_SAMPLES = 121
+#: Samples of a DOF's range for a coupled body's motion.
+SAMPLES = 121
 #: Smallest range of motion (m or rad over the knee range) that gets a joint.
 MOVES = 1e-4
 
 
 @dataclass(frozen=True)
 class CoupledBody:
-    """One body coupled to a knee: the OpenSim body it follows, the MuJoCo body, the SKEL
-    bone it hangs from, its joints (as coupled slides: the mapping fills them) and each
-    joint's worst quartic error against OpenSim's motion over SKEL's knee range (m for the
-    slides, rad for the hinges)."""
+    """One body coupled to a SKEL hinge: the OpenSim body it follows, the MuJoCo body, the
+    MuJoCo body it hangs from, its joints (as coupled slides: the mapping fills them) and
+    each joint's worst quartic error against OpenSim's motion over the DOF's range (m for
+    the slides, rad for the hinges)."""
 
     osim_body: str
     body: str
@@ -56,7 +57,7 @@ class CoupledBody:
 @dataclass(frozen=True)
 class Motion:
     """One joint of a coupled body: its name, axis (the body's frame), its values over the
-    knee samples (m for a slide, rad for a hinge) and whether it slides."""
+    DOF's samples (m for a slide, rad for a hinge) and whether it slides."""
 
     name: str
     axis: np.ndarray
@@ -76,43 +77,44 @@ def coordinate_sign(coordinate: str, kinematics: OpenSimModel, axes: np.ndarray)
     return 1.0 if float(to_skel(axis) @ axes[DOF_NAMES.index(coordinate)]) >= 0 else -1.0
 
 
-def knee_samples(knee: str) -> np.ndarray:
-    """SKEL angles (K,) rad of DOF ``knee`` over its range widened for the quartic fit, 0
+def dof_samples(dof: str) -> np.ndarray:
+    """SKEL angles (K,) rad of DOF ``dof`` over its range widened for the quartic fit, 0
     among them."""
-    lo, hi = DOF_RANGES[DOF_NAMES.index(knee)]
+    lo, hi = DOF_RANGES[DOF_NAMES.index(dof)]
     margin = 2 * FIT_MARGIN * (hi - lo)
-    return np.union1d(np.linspace(lo - margin, hi + margin, KNEE_SAMPLES), [0.0])
+    return np.union1d(np.linspace(lo - margin, hi + margin, SAMPLES), [0.0])
 
 
 def _coupled(
-    name: str, joint: int, axis: np.ndarray, knee: int, s: np.ndarray, values: np.ndarray,
+    name: str, joint: int, axis: np.ndarray, dof: int, s: np.ndarray, values: np.ndarray,
     hinge_scale: float,
 ) -> tuple[CoupledSlide, object]:  # fmt: skip
     """The coupled joint (its exact values: the quartic MuJoCo enforces) and its fit."""
     zero = float(np.interp(0.0, s, values))
     sampled = CoupledSlide(
-        name, joint, axis, ((knee, 1.0),), lambda x: np.interp(x, s, values) - zero
+        name, joint, axis, ((dof, 1.0),), lambda x: np.interp(x, s, values) - zero
     )
     fit = fit_quartic(sampled, hinge_scale)
     return replace(sampled, offset=fit.evaluate), fit
 
 
 def add_coupled_body(
-    built: BuiltModel, osim_body: str, name: str, parent: str, pos: np.ndarray, knee: str,
+    built: BuiltModel, osim_body: str, name: str, parent: str, pos: np.ndarray, dof: str,
     s: np.ndarray, motions: list[Motion], bone: str | None = None,
 ) -> CoupledBody | None:  # fmt: skip
     """Add body ``name`` under MuJoCo body ``parent`` at ``pos`` (the parent's frame, m)
-    with a joint for each of ``motions`` (sampled at SKEL angles ``s`` of DOF ``knee``) that
-    moves more than :data:`MOVES`, each coupled to ``knee``; None (nothing added) where none
-    moves. ``bone``: the SKEL bone the body rides on (default ``parent``)."""
+    with a joint for each of ``motions`` (sampled at SKEL angles ``s`` of DOF ``dof``) that
+    moves more than :data:`MOVES`, each coupled to ``dof``'s hinge; None (nothing added)
+    where none moves. ``bone``: the SKEL bone the body rides on (default ``parent``)."""
     moving = [m for m in motions if np.ptp(m.values) >= MOVES]
     if not moving:
         return None
     spec = built.spec
     body = spec.body(parent).add_body(name=name, pos=pos)
     body.mass, body.ipos, body.inertia = OFFSET_BODY_MASS, [0, 0, 0], [OFFSET_BODY_INERTIA] * 3
-    k = DOF_NAMES.index(knee)
+    k = DOF_NAMES.index(dof)
     scale = float(built.mapping.hinge_scale[k])
+    bone_index = JOINT_NAMES.index(bone or parent)
     joints, errors = [], []
     for motion in moving:
         if motion.slide:
@@ -121,18 +123,10 @@ def add_coupled_body(
         else:
             body.add_joint(name=motion.name, axis=motion.axis, type=mujoco.mjtJoint.mjJNT_HINGE,
                            armature=SLIDE_ARMATURE)  # fmt: skip
-        joint, fit = _coupled(
-            motion.name,
-            JOINT_NAMES.index(bone or parent),
-            motion.axis,
-            k,
-            s,
-            motion.values,
-            scale,
-        )
+        joint, fit = _coupled(motion.name, bone_index, motion.axis, k, s, motion.values, scale)
         equality = spec.add_equality(
             default=spec.find_default("coupling"), name=f"{motion.name}_coupling",
-            type=mujoco.mjtEq.mjEQ_JOINT, name1=motion.name, name2=knee,
+            type=mujoco.mjtEq.mjEQ_JOINT, name1=motion.name, name2=dof,
         )  # fmt: skip
         equality.data[:5] = fit.polycoef
         joints.append(joint)

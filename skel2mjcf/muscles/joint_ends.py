@@ -39,7 +39,7 @@ from skel2mjcf.muscles.coupled_bodies import (
     Motion,
     add_coupled_body,
     coordinate_sign,
-    knee_samples,
+    dof_samples,
     remap,
 )
 from skel2mjcf.muscles.osim_muscles import OsimMuscle
@@ -139,7 +139,7 @@ def add_joint_ends(
             continue
         if end.dof not in kinematics.defaults:
             continue
-        s = knee_samples(end.dof)
+        s = dof_samples(end.dof)
         values = {c: np.zeros(len(s)) for c in kinematics.defaults}
         values[end.dof] = coordinate_sign(end.dof, kinematics, axes) * s
         poses = kinematics.body_poses((osim_bone,), values)

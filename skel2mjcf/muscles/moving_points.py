@@ -23,7 +23,7 @@ from skel2mjcf.muscles.coupled_bodies import (
     Motion,
     add_coupled_body,
     coordinate_sign,
-    knee_samples,
+    dof_samples,
     remap,
 )
 from skel2mjcf.muscles.osim_muscles import OsimMuscle, OsimMuscleModel
@@ -51,7 +51,7 @@ def add_moving_points(
             coordinate = point.moved_by
             if coordinate not in DOF_NAMES:
                 continue
-            s = knee_samples(coordinate)
+            s = dof_samples(coordinate)
             sign = coordinate_sign(coordinate, source.kinematics, axes)
             track = source.moving_track(muscle.name, k, sign * s)
             placement = where.of(muscle, point.body, point.ground)

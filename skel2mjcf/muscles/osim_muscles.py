@@ -9,8 +9,8 @@ conversion calibrates SKEL's bones on), in OpenSim ground (Y up, facing +X; metr
 - a ``ConditionalPathPoint`` is kept when it is active at the neutral pose and dropped
   otherwise (MuJoCo sites cannot switch on and off);
 - a ``MovingPathPoint`` is read where it is at the neutral pose, with the coordinate that
-  moves it on its body (when one coordinate moves it along all three axes; else it is
-  frozen there), and :meth:`OsimMuscleModel.moving_track` samples its motion;
+  moves it on its body (where one coordinate moves it along every axis it moves along;
+  else it is frozen there), and :meth:`OsimMuscleModel.moving_track` samples its motion;
 - wrap cylinders and spheres keep their shape; ellipsoids become spheres of the mean of
   their three radii (MuJoCo wraps only spheres and cylinders); other wrap shapes (tori)
   are dropped. The wrap's quadrant (``+x``, ``-y`` ...) is kept as a side direction in
@@ -120,7 +120,7 @@ def _side(quadrant: str) -> np.ndarray | None:
     return side
 
 
-def _moving_coordinate(osim, point) -> str | None:
+def _moving_coordinate(point) -> str | None:
     """The one coordinate that moves a ``MovingPathPoint`` along each axis it moves along,
     or None (none, or several)."""
     names = set()
@@ -230,7 +230,7 @@ class OsimMuscleModel:
         :attr:`OsimMuscle.points`) is when its coordinate takes ``values`` (K,), in ground
         (K, 3) m as if its body stayed at the neutral pose: the point's motion on its body."""
         point = self._moving[(muscle, index)]
-        coordinate = _moving_coordinate(self._osim, point)
+        coordinate = _moving_coordinate(point)
         self.pose({})
         frame = point.getParentFrame().getTransformInGround(self._state)
         origin, rotation = frame.p().to_numpy(), _matrix(frame.R())
@@ -256,7 +256,7 @@ class OsimMuscleModel:
                 continue
             body = point.getParentFrame().findBaseFrame().getName()
             moving = self._osim.MovingPathPoint.safeDownCast(point)
-            moved_by = None if moving is None else _moving_coordinate(self._osim, moving)
+            moved_by = None if moving is None else _moving_coordinate(moving)
             if moved_by is not None:
                 self._moving[(muscle.getName(), len(sites))] = moving
             sites.append(

@@ -27,7 +27,7 @@ from skel2mjcf.muscles.coupled_bodies import (
     Motion,
     add_coupled_body,
     coordinate_sign,
-    knee_samples,
+    dof_samples,
     remap,
 )
 from skel2mjcf.muscles.placement import RIDERS, BodyPlacement
@@ -52,7 +52,7 @@ def _motion(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """SKEL knee samples (K,; 0 among them), the patella origin (K, 3) and axes (K, 3, 3)
     in the MuJoCo femur body's frame."""
-    s = knee_samples(knee)
+    s = dof_samples(knee)
     values = {c: np.zeros(len(s)) for c in kinematics.defaults}  # the neutral pose's zeros
     values[knee] = sign * s
     poses = kinematics.body_poses((osim_body,), values)
