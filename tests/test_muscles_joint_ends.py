@@ -175,7 +175,7 @@ def test_the_knee_crossers_follow_opensims_knee(gliding):
     assert np.linalg.norm(np.ptp(slid, axis=1)) == pytest.approx(
         POINT_SLIDE * np.ptp(DOF_RANGES[KNEE]), rel=0.05
     )
-    names = ["ham_r", "quad_r"]
+    names = ["ham_r", "quad_r", "calf_r"]  # the calf through its calcaneus's knee body
     knees = np.linspace(0.1, 1.9, 10)
     expected = _opensim_moment_arms(path, names, COORDINATE, -1.0, knees)
     # the glide matters: the same muscles over the hinged knee pull 8-10 mm less or more
@@ -187,19 +187,24 @@ def test_the_knee_crossers_follow_opensims_knee(gliding):
 
 def test_the_ankle_crossers_follow_opensims_ankle(gliding):
     # SKEL's hinge cannot take OpenSim's tilted ankle axis: the calcaneus's points of the
-    # muscles crossing the ankle ride on a body that follows OpenSim's calcaneus
+    # muscles crossing the ankle ride on a body that follows OpenSim's calcaneus, relative
+    # to the SKEL tibia (the evertor) or, for those crossing the knee too (the calf), to the
+    # knee's body
     _, path, built, summary, neutral = gliding
-    ankle = next(b for b in summary.joint_ends if b.body == end_body_name("calcn_r", "ankle"))
+    bodies = {b.body for b in summary.joint_ends}
     model = built.compile()
-    for site in ("calf_r_p1", f"{EVERTOR}_p2"):
-        assert model.body(model.site(site).bodyid[0]).name == ankle.body
+    carriers = {name: model.body(model.site(name).bodyid[0]) for name in
+                ("calf_r_p1", f"{EVERTOR}_p2")}  # fmt: skip
+    assert carriers[f"{EVERTOR}_p2"].name == end_body_name("calcn_r", "ankle")
+    assert carriers["calf_r_p1"].name == end_body_name("calcn_r", "knee")
+    assert model.body(carriers["calf_r_p1"].parentid[0]).name == end_body_name("tibia_r", "knee")
+    assert {c.name for c in carriers.values()} <= bodies
     names, dof = ["calf_r", EVERTOR], DOF_NAMES.index("ankle_angle_r")
     angles = np.linspace(-0.5, 0.3, 9)
     expected = _opensim_moment_arms(path, names, "ankle_angle_r", 1.0, angles)
     error = np.max(np.abs(_moment_arms(built, names, dof, angles, neutral) - expected), axis=0)
-    # measured: evertor 0.30 mm, calf 2.35 mm (its femur end sits on SKEL's femur, which the
-    # calibration turns against OpenSim's); on the SKEL calcaneus 1.27 and 7.8 mm
-    assert error[1] < 5e-4 and error[0] < 3e-3
+    # measured: evertor 0.30 mm, calf 0.03 mm; on the SKEL calcaneus 1.27 and 7.8 mm
+    assert np.all(error < 5e-4), error
 
 
 def test_the_coupled_bodies_simulate_with_their_couplings_held(gliding):

@@ -166,11 +166,14 @@ def _place(
     ends = add_joint_ends(built, source.kinematics, mapping, reference, placements, neutral_pose)
     if patellae:
         placements = placed(bodies, {p.osim_body: (p.parent, p.body) for p in patellae})
-    end_places = placed({b.osim_body for b in ends}, end_carriers(ends)) if ends else {}
-    where = PathPlacements(
-        placements, ancestors,
-        {b.osim_body: EndPlacement(joint_end_of(b), end_places[b.osim_body]) for b in ends},
-    )  # fmt: skip
+    by_body: dict[str, tuple[EndPlacement, ...]] = {}
+    for end in ends:
+        place = placed({end.osim_body}, end_carriers(end))[end.osim_body]
+        by_body[end.osim_body] = (
+            *by_body.get(end.osim_body, ()),
+            EndPlacement(joint_end_of(end), place),
+        )
+    where = PathPlacements(placements, ancestors, by_body)
     moving = add_moving_points(built, source, muscles, mapping, reference, where)
     return replace(where, moving=frozenset(moving)), patellae, ends, list(moving.values())
 

@@ -50,15 +50,20 @@ from skel2mjcf.skel.skeleton import DOF_NAMES
 _EULER = "XYZ"  # intrinsic: the order MuJoCo composes a body's hinges in
 
 
+def end_body_name(bone: str, joint: str) -> str:
+    """The MuJoCo body that carries SKEL ``bone``'s end at ``joint``."""
+    return f"{bone}_{joint}"
+
+
 @dataclass(frozen=True)
 class JointEnd:
     """A joint whose distal end follows OpenSim (module doc), for one side: its name, the
-    SKEL bone above it whose map places the points, the SKEL bone that carries the body,
-    the DOF it follows, the SKEL bones at or below it (a muscle with a point on another
-    bone crosses it), how far along the carrying bone's span (its placement's
-    :meth:`~skel2mjcf.muscles.placement.BodyPlacement.along`) a point still follows it,
-    and the SKEL bones beyond the carrying one whose own joints would part them from it (a
-    muscle with a point there keeps its points on the SKEL bone)."""
+    SKEL bone above it whose map places the points, the SKEL bone whose OpenSim body's
+    points ride on the end's body, the DOF it follows, the SKEL bones at or below it (a
+    muscle with a point on another bone crosses it), how far along the bone's span (its
+    placement's :meth:`~skel2mjcf.muscles.placement.BodyPlacement.along`) a point still
+    follows it, the bones a muscle's points must all lie on to follow it (None: any), and
+    the MuJoCo body the end's body hangs from (None: ``bone``)."""
 
     joint: str
     proximal: str
@@ -66,23 +71,36 @@ class JointEnd:
     dof: str
     below: frozenset[str]
     reach: float
-    beyond: frozenset[str] = frozenset()
+    within: frozenset[str] | None = None
+    parent: str | None = None
+
+    @property
+    def carrier(self) -> str:
+        """The MuJoCo body the end's body hangs from."""
+        return self.parent or self.bone
 
 
 def _joint_ends() -> tuple[JointEnd, ...]:
     out = []
     for s in SIDES:
-        shank = frozenset(f"{b}_{s}" for b in ("tibia", "talus", "calcn", "toes"))
+        tibia, calcn, ankle = f"tibia_{s}", f"calcn_{s}", f"ankle_angle_{s}"
+        shank = frozenset((tibia, f"talus_{s}", calcn, f"toes_{s}"))
         # the tibia's upper half; all of the calcaneus (it has no span)
-        out.append(JointEnd("knee", f"femur_{s}", f"tibia_{s}", f"knee_angle_{s}", shank, 0.5))
-        # not the toe muscles: the toes turn on the SKEL calcaneus, not on the ankle's body
-        out.append(JointEnd("ankle", f"tibia_{s}", f"calcn_{s}", f"ankle_angle_{s}",
-                            shank - {f"tibia_{s}"}, 1.0, frozenset({f"toes_{s}"})))  # fmt: skip
+        out.append(JointEnd("knee", f"femur_{s}", tibia, f"knee_angle_{s}", shank, 0.5))
+        # the muscles that cross the ankle only, not to the toes (they turn on the SKEL
+        # calcaneus, not on this body)
+        out.append(JointEnd("ankle", tibia, calcn, ankle, shank - {tibia}, 1.0,
+                            frozenset((tibia, f"talus_{s}", calcn))))  # fmt: skip
+        # the muscles that cross the knee and the ankle: the calcaneus under the knee's
+        # body, as OpenSim's calcaneus moves relative to OpenSim's tibia
+        out.append(JointEnd("knee", f"femur_{s}", calcn, ankle, shank, 1.0,
+                            parent=end_body_name(tibia, "knee")))  # fmt: skip
     return tuple(out)
 
 
-#: The joints whose distal ends follow OpenSim: both knees (the tibia) and both ankles (the
-#: calcaneus, beyond SKEL's subtalar joint, which keeps its own hinge).
+#: The joints whose distal ends follow OpenSim: both knees (the tibia), both ankles (the
+#: calcaneus, beyond SKEL's subtalar joint, which keeps its own hinge) and, for the muscles
+#: that cross both (the gastrocnemii), the calcaneus under each knee's body.
 JOINT_ENDS = _joint_ends()
 
 
@@ -94,16 +112,11 @@ class EndPlacement:
     placement: BodyPlacement
 
 
-def end_body_name(bone: str, joint: str) -> str:
-    """The MuJoCo body under SKEL ``bone`` that carries its end at ``joint``."""
-    return f"{bone}_{joint}"
-
-
-def _bone_frames(
+def _carrier_frames(
     built: BuiltModel, end: JointEnd, s: np.ndarray, neutral: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
-    """The SKEL bone's origin (K, 3) and axes (K, 3, 3) in the proximal bone's frame at DOF
-    angles ``s``, the other DOFs at the neutral pose."""
+    """The origin (K, 3) and axes (K, 3, 3) of the body the end hangs from in the proximal
+    bone's frame at DOF angles ``s``, the other DOFs at the neutral pose."""
     model = built.spec.compile()
     data = mujoco.MjData(model)
     poses = np.repeat(neutral[None], len(s), axis=0)
@@ -113,9 +126,39 @@ def _bone_frames(
         data.qpos[:] = qpos
         mujoco.mj_kinematics(model, data)
         frame = data.body(end.proximal).xmat.reshape(3, 3)
-        axes[row] = frame.T @ data.body(end.bone).xmat.reshape(3, 3)
-        origins[row] = frame.T @ (data.body(end.bone).xpos - data.body(end.proximal).xpos)
+        carrier = data.body(end.carrier)
+        axes[row] = frame.T @ carrier.xmat.reshape(3, 3)
+        origins[row] = frame.T @ (carrier.xpos - data.body(end.proximal).xpos)
     return origins, axes
+
+
+def _planned(
+    built: BuiltModel, end: JointEnd, kinematics: OpenSimModel, mapping: Mapping,
+    placements: dict[str, BodyPlacement], neutral: np.ndarray, axes: np.ndarray,
+) -> tuple | None:  # fmt: skip
+    """The arguments of :func:`add_coupled_body` for ``end``, or None where the OpenSim
+    model lacks its bodies or its DOF."""
+    osim_bone, osim_proximal = mapping.bodies.get(end.bone), mapping.bodies.get(end.proximal)
+    if osim_bone not in placements or osim_proximal not in placements:
+        return None
+    if end.dof not in kinematics.defaults:
+        return None
+    s = dof_samples(end.dof)
+    values = {c: np.zeros(len(s)) for c in kinematics.defaults}
+    values[end.dof] = coordinate_sign(end.dof, kinematics, axes) * s
+    poses = kinematics.body_poses((osim_bone,), values)
+    proximal_map = placements[osim_proximal]
+    origins = np.array([proximal_map.position(p) for p in poses.origins[:, 0]])
+    frames = np.array([proximal_map.orientation(r) for r in poses.rotations[:, 0]])
+    carrier_origins, carrier_axes = _carrier_frames(built, end, s, neutral)
+    at_zero = int(np.flatnonzero(s == 0.0)[0])
+    offsets = np.einsum("kji,kj->ki", carrier_axes, origins - carrier_origins)
+    turns = np.swapaxes(carrier_axes, 1, 2) @ frames @ frames[at_zero].T @ carrier_axes[at_zero]
+    angles = Rotation.from_matrix(turns).as_euler(_EULER)
+    name = end_body_name(end.bone, end.joint)
+    motions = [Motion(f"{name}_t{i}", np.eye(3)[i], offsets[:, i], True) for i in range(3)]
+    motions += [Motion(f"{name}_r{i}", np.eye(3)[i], angles[:, i], False) for i in range(3)]
+    return osim_bone, name, end.carrier, offsets[at_zero], end.dof, s, motions, end.bone
 
 
 def add_joint_ends(
@@ -127,36 +170,23 @@ def add_joint_ends(
     neutral: np.ndarray,
 ) -> list[CoupledBody]:
     """Add a body (see module doc) for each joint of :data:`JOINT_ENDS` whose two OpenSim
-    bodies are in ``placements``, whose DOF is an OpenSim coordinate, and whose distal bone
-    moves otherwise than SKEL's relative to the proximal one; rebuilds ``built.mapping`` and
-    the keyframes. ``neutral``: SKEL's pose (46,) matching the OpenSim model's neutral
-    pose."""
+    bodies are in ``placements``, whose DOF is an OpenSim coordinate, whose parent body
+    exists, and whose distal bone moves otherwise than its parent relative to the proximal
+    bone; rebuilds ``built.mapping`` and the keyframes. ``neutral``: SKEL's pose (46,)
+    matching the OpenSim model's neutral pose."""
     axes = reference.dof_axes(np.asarray(built.betas)[None])[0]
-    planned = []  # every joint's motion first: the SKEL bones are posed before any body is added
-    for end in JOINT_ENDS:
-        osim_bone, osim_proximal = mapping.bodies.get(end.bone), mapping.bodies.get(end.proximal)
-        if osim_bone not in placements or osim_proximal not in placements:
-            continue
-        if end.dof not in kinematics.defaults:
-            continue
-        s = dof_samples(end.dof)
-        values = {c: np.zeros(len(s)) for c in kinematics.defaults}
-        values[end.dof] = coordinate_sign(end.dof, kinematics, axes) * s
-        poses = kinematics.body_poses((osim_bone,), values)
-        proximal_map = placements[osim_proximal]
-        origins = np.array([proximal_map.position(p) for p in poses.origins[:, 0]])
-        frames = np.array([proximal_map.orientation(r) for r in poses.rotations[:, 0]])
-        skel_origins, skel_axes = _bone_frames(built, end, s, neutral)
-        at_zero = int(np.flatnonzero(s == 0.0)[0])
-        offsets = np.einsum("kji,kj->ki", skel_axes, origins - skel_origins)
-        turns = np.swapaxes(skel_axes, 1, 2) @ frames @ frames[at_zero].T @ skel_axes[at_zero]
-        angles = Rotation.from_matrix(turns).as_euler(_EULER)
-        name = end_body_name(end.bone, end.joint)
-        motions = [Motion(f"{name}_t{i}", np.eye(3)[i], offsets[:, i], True) for i in range(3)]
-        motions += [Motion(f"{name}_r{i}", np.eye(3)[i], angles[:, i], False) for i in range(3)]
-        planned.append((osim_bone, name, end.bone, offsets[at_zero], end.dof, s, motions))
-    out = [b for b in (add_coupled_body(built, *plan) for plan in planned) if b is not None]
-    remap(built, out)
+    out: list[CoupledBody] = []
+    # the ends on SKEL's bones first, then those on their bodies; within a pass every
+    # motion is sampled before any body is added (the compiled model must match the mapping)
+    for on_bones in (True, False):
+        ends = [
+            e for e in JOINT_ENDS
+            if (e.parent is None) == on_bones and built.spec.body(e.carrier) is not None
+        ]  # fmt: skip
+        planned = [_planned(built, e, kinematics, mapping, placements, neutral, axes) for e in ends]
+        added = [add_coupled_body(built, *plan) for plan in planned if plan is not None]
+        remap(built, [b for b in added if b is not None])
+        out += [b for b in added if b is not None]
     return out
 
 
@@ -165,22 +195,23 @@ def joint_end_of(body: CoupledBody) -> JointEnd:
     return next(e for e in JOINT_ENDS if end_body_name(e.bone, e.joint) == body.body)
 
 
-def end_carriers(ends: list[CoupledBody]) -> dict[str, tuple[str, str]]:
+def end_carriers(end: CoupledBody) -> dict[str, tuple[str, str]]:
     """The ``carriers`` of :func:`skel2mjcf.muscles.placement.body_placements` that place
-    the OpenSim bones' points on the joint-end bodies by the proximal bones' maps."""
-    return {b.osim_body: (joint_end_of(b).proximal, b.body) for b in ends}
+    the OpenSim bone's points on a joint end's body by the proximal bone's map."""
+    return {end.osim_body: (joint_end_of(end).proximal, end.body)}
 
 
 def point_placement(
     muscle: OsimMuscle, body: str, ground: np.ndarray, placements: dict[str, BodyPlacement],
-    ends: dict[str, EndPlacement],
+    ends: dict[str, tuple[EndPlacement, ...]],
 ) -> BodyPlacement:  # fmt: skip
     """The placement of a path point or wrap surface centre of ``muscle`` on OpenSim body
-    ``body`` at ``ground`` (neutral pose, m): its body's, or a joint-end body's (``ends``,
-    by OpenSim body) where it :func:`follows_the_joint`."""
-    placement, end = placements[body], ends.get(body)
-    if end is not None and follows_the_joint(muscle, ground, placements, placement, end.end):
-        return end.placement
+    ``body`` at ``ground`` (neutral pose, m): its body's, or that of the first joint end's
+    body (``ends``, by OpenSim body) it :func:`follows <follows_the_joint>`."""
+    placement = placements[body]
+    for end in ends.get(body, ()):
+        if follows_the_joint(muscle, ground, placements, placement, end.end):
+            return end.placement
     return placement
 
 
@@ -190,8 +221,9 @@ def follows_the_joint(
 ) -> bool:  # fmt: skip
     """Whether a path point or wrap surface centre of ``muscle`` on the OpenSim body placed
     by ``bone``, at ``ground`` (OpenSim ground, neutral pose, m), goes on the body of joint
-    end ``end``: the muscle crosses the joint (a point on a bone above it), has no point
-    beyond the carrying bone, and ``ground`` lies within the end's reach along the bone."""
+    end ``end``: the muscle crosses the joint (a point on a bone above it), all its points
+    lie on the end's ``within`` bones, and ``ground`` lies within the end's reach along the
+    bone."""
     bodies = {placements[p.body].body for p in muscle.points}
-    crosses = bool(bodies - end.below) and not bodies & end.beyond
+    crosses = bool(bodies - end.below) and (end.within is None or bodies <= end.within)
     return crosses and bone.along(ground) < end.reach

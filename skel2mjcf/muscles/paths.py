@@ -145,13 +145,13 @@ def moving_body_name(site: str) -> str:
 class PathPlacements:
     """Where muscle paths go: ``bodies`` (OpenSim body → its placement), ``ancestors``
     (OpenSim body → its bodies up to ground, for :func:`wrap_segments`), ``ends``
-    (OpenSim body → its joint-end body's placement, :mod:`skel2mjcf.muscles.joint_ends`) and
+    (OpenSim body → its joint-end bodies' placements, :mod:`skel2mjcf.muscles.joint_ends`) and
     ``moving`` (the (muscle, point index) pairs whose site rides at the origin of a body of
     its own, :mod:`skel2mjcf.muscles.moving_points`)."""
 
     bodies: dict[str, BodyPlacement]
     ancestors: dict[str, tuple[str, ...]]
-    ends: dict[str, EndPlacement] = field(default_factory=dict)
+    ends: dict[str, tuple[EndPlacement, ...]] = field(default_factory=dict)
     moving: frozenset[tuple[str, int]] = frozenset()
 
     def of(self, muscle: OsimMuscle, body: str, ground: np.ndarray) -> BodyPlacement:
