@@ -8,19 +8,20 @@ about it from how the bone beyond it moves.
 
 So for each joint of :data:`JOINT_ENDS`, where OpenSim's distal bone moves otherwise than
 SKEL's relative to the proximal one, a coupled body ``<bone>_<joint>``
-(:func:`end_body_name`, :mod:`skel2mjcf.muscles.coupled_bodies`) hangs from the SKEL bone
-and carries its path points and wrap surfaces of the muscles that cross the joint
-(:func:`follows_the_joint`). Its frame is OpenSim's bone frame placed by the proximal
-bone's map (:mod:`skel2mjcf.muscles.placement`), so that in the proximal bone's frame
-these points are where OpenSim's are, scaled like its own points, at every angle of the
-joint's DOF: with the SKEL bone's frame at DOF angle ``s`` in the proximal bone's
-(``R(s)``, ``o(s)``) and OpenSim's bone frame mapped there (``M(θ)``, ``o'(θ)``,
-``θ = ±s``), the body sits at ``R(s)ᵀ·(o'(θ) - o(s))`` turned by
-``Q(s) = R(s)ᵀ·M(θ)·M(0)ᵀ·R(0)``: three slides along the bone's axes, then three hinges
-about the body's x, y and z axes (``Q``'s intrinsic XYZ angles), each a quartic of the
-DOF, the other DOFs at the neutral pose. The bone's other points and surfaces (of muscles
-that do not cross the joint, or on the tibia below its middle, or of the muscles that go on
-to the toes) stay on the SKEL bone.
+(:func:`end_body_name`, :mod:`skel2mjcf.muscles.coupled_bodies`) hangs from the SKEL bone,
+or, for the calcaneus of the muscles that cross both the knee and the ankle, from the
+knee's body, and carries the bone's path points and wrap surfaces of the muscles that
+cross the joint (:func:`follows_the_joint`). Its frame is OpenSim's bone frame placed by
+the proximal bone's map (:mod:`skel2mjcf.muscles.placement`), so that in the proximal
+bone's frame these points are where OpenSim's are, scaled like its own points, at every
+angle of the joint's DOF: with the frame of the body it hangs from at DOF angle ``s`` in
+the proximal bone's (``R(s)``, ``o(s)``) and OpenSim's bone frame mapped there (``M(θ)``,
+``o'(θ)``, ``θ = ±s``), the body sits at ``R(s)ᵀ·(o'(θ) - o(s))`` turned by
+``Q(s) = R(s)ᵀ·M(θ)·M(0)ᵀ·R(0)``: three slides along that body's axes, then three hinges
+about its own x, y and z axes (``Q``'s intrinsic XYZ angles), each a quartic of the DOF,
+the other DOFs at the neutral pose. The bone's other points and surfaces (of muscles that
+do not cross the joint, or on the tibia below its middle, or of the muscles that go on to
+the toes) stay on the SKEL bone.
 """
 
 from __future__ import annotations
