@@ -32,6 +32,7 @@ from skel2mjcf.mjcf.assemble import (
 from skel2mjcf.mjcf.couplings import FIT_MARGIN, CoupledSlide, fit_quartic
 from skel2mjcf.mjcf.mapping import PoseMapping
 from skel2mjcf.mjcf.scene import add_keyframes
+from skel2mjcf.muscles.placement import BodyPlacement
 from skel2mjcf.skel.skeleton import DOF_NAMES, DOF_RANGES, JOINT_NAMES
 
 #: Samples of a DOF's range for a coupled body's motion.
@@ -83,6 +84,23 @@ def dof_samples(dof: str) -> np.ndarray:
     lo, hi = DOF_RANGES[DOF_NAMES.index(dof)]
     margin = 2 * FIT_MARGIN * (hi - lo)
     return np.union1d(np.linspace(lo - margin, hi + margin, SAMPLES), [0.0])
+
+
+def mapped_motion(
+    osim_body: str, dof: str, kinematics: OpenSimModel, axes: np.ndarray,
+    placement: BodyPlacement,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
+    """OpenSim body ``osim_body`` as the coordinate named like SKEL DOF ``dof`` moves it
+    (the other coordinates at the neutral pose's zeros), placed by ``placement``: SKEL
+    angles (K,; 0 among them, :func:`dof_samples`), the body's origin (K, 3) and axes
+    (K, 3, 3) in ``placement``'s MuJoCo body frame. ``axes``: SKEL's DOF axes (46, 3)."""
+    s = dof_samples(dof)
+    values = {c: np.zeros(len(s)) for c in kinematics.defaults}
+    values[dof] = coordinate_sign(dof, kinematics, axes) * s
+    poses = kinematics.body_poses((osim_body,), values)
+    origins = np.array([placement.position(p) for p in poses.origins[:, 0]])
+    frames = np.array([placement.orientation(r) for r in poses.rotations[:, 0]])
+    return s, origins, frames
 
 
 def _coupled(

@@ -39,8 +39,7 @@ from skel2mjcf.muscles.coupled_bodies import (
     CoupledBody,
     Motion,
     add_coupled_body,
-    coordinate_sign,
-    dof_samples,
+    mapped_motion,
     remap,
 )
 from skel2mjcf.muscles.osim_muscles import OsimMuscle
@@ -144,13 +143,9 @@ def _planned(
         return None
     if end.dof not in kinematics.defaults:
         return None
-    s = dof_samples(end.dof)
-    values = {c: np.zeros(len(s)) for c in kinematics.defaults}
-    values[end.dof] = coordinate_sign(end.dof, kinematics, axes) * s
-    poses = kinematics.body_poses((osim_bone,), values)
-    proximal_map = placements[osim_proximal]
-    origins = np.array([proximal_map.position(p) for p in poses.origins[:, 0]])
-    frames = np.array([proximal_map.orientation(r) for r in poses.rotations[:, 0]])
+    s, origins, frames = mapped_motion(
+        osim_bone, end.dof, kinematics, axes, placements[osim_proximal]
+    )
     carrier_origins, carrier_axes = _carrier_frames(built, end, s, neutral)
     at_zero = int(np.flatnonzero(s == 0.0)[0])
     offsets = np.einsum("kji,kj->ki", carrier_axes, origins - carrier_origins)
@@ -186,8 +181,9 @@ def add_joint_ends(
         ]  # fmt: skip
         planned = [_planned(built, e, kinematics, mapping, placements, neutral, axes) for e in ends]
         added = [add_coupled_body(built, *plan) for plan in planned if plan is not None]
-        remap(built, [b for b in added if b is not None])
-        out += [b for b in added if b is not None]
+        added = [b for b in added if b is not None]
+        remap(built, added)
+        out += added
     return out
 
 

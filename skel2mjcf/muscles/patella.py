@@ -26,8 +26,7 @@ from skel2mjcf.muscles.coupled_bodies import (
     CoupledBody,
     Motion,
     add_coupled_body,
-    coordinate_sign,
-    dof_samples,
+    mapped_motion,
     remap,
 )
 from skel2mjcf.muscles.placement import RIDERS, BodyPlacement
@@ -47,20 +46,6 @@ def _knee_of(osim_body: str, kinematics: OpenSimModel) -> str | None:
     return knee if knee in DOF_NAMES else None
 
 
-def _motion(
-    osim_body: str, knee: str, sign: float, kinematics: OpenSimModel, femur: BodyPlacement
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """SKEL knee samples (K,; 0 among them), the patella origin (K, 3) and axes (K, 3, 3)
-    in the MuJoCo femur body's frame."""
-    s = dof_samples(knee)
-    values = {c: np.zeros(len(s)) for c in kinematics.defaults}  # the neutral pose's zeros
-    values[knee] = sign * s
-    poses = kinematics.body_poses((osim_body,), values)
-    origins = np.array([femur.position(p) for p in poses.origins[:, 0]])
-    axes = np.array([femur.orientation(r) for r in poses.rotations[:, 0]])
-    return s, origins, axes
-
-
 def add_coupled_patellae(
     built: BuiltModel,
     kinematics: OpenSimModel,
@@ -77,9 +62,9 @@ def add_coupled_patellae(
         knee = _knee_of(osim_body, kinematics) if osim_body in placements else None
         if knee is None or femur not in mapping.bodies or tibia not in mapping.bodies:
             continue
-        femur_placement = placements[mapping.bodies[femur]]
-        sign = coordinate_sign(knee, kinematics, axes)
-        s, origins, frames = _motion(osim_body, knee, sign, kinematics, femur_placement)
+        s, origins, frames = mapped_motion(
+            osim_body, knee, kinematics, axes, placements[mapping.bodies[femur]]
+        )
         at_zero = int(np.flatnonzero(s == 0.0)[0])
         relative = Rotation.from_matrix(frames @ frames[at_zero].T).as_rotvec()
         turn = relative[np.argmax(np.linalg.norm(relative, axis=1))]
